@@ -1,0 +1,375 @@
+import math
+import time
+import warnings
+from typing import Any, ClassVar, Literal, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+from torch.nn import functional as F
+
+from sb3_bdqn import blr
+from sb3_bdqn.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback
+from sb3_bdqn.policies import BDQNPolicy, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
+
+SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
+
+
+class BDQN(OffPolicyAlgorithm):
+    """
+    Bayesian Deep Q-Network (BDQN): a DQN torso with a Bayesian linear regression last layer,
+    exploring by Thompson sampling instead of epsilon-greedy.
+    Paper: Azizzadenesheli, Brunskill & Anandkumar, "Efficient Exploration through Bayesian Deep Q-Networks"
+    (https://arxiv.org/abs/1802.04412). Defaults are the paper's Atari settings (Sec. VI) except
+    ``learning_starts`` (SB3's DQN default) and ``max_grad_norm`` (SB3's DQN default; the paper does not clip).
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0).
+        0.0025 with RMSProp in the paper.
+    :param buffer_size: size of the replay buffer (1M in the paper)
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+    :param batch_size: Minibatch size for each gradient update (32 in the paper)
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1) default 1 for hard update
+    :param gamma: the discount factor (0.99 in the paper)
+    :param train_freq: Update the model every ``train_freq`` steps (4 in the paper). Alternatively pass a tuple of
+        frequency and unit like ``(5, "step")`` or ``(2, "episode")``.
+    :param gradient_steps: How many gradient steps to do after each rollout.
+        Set to ``-1`` means to do as many gradient steps as steps done in the environment during the rollout.
+    :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
+        If ``None``, it will be automatically selected.
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+        at a cost of more complexity.
+    :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the torso
+        and the posterior.
+    :param target_update_interval: update the target torso every ``target_update_interval`` environment steps
+        (T_target = 10k in the paper).
+    :param sample_interval: redraw the Thompson weights ``W`` every ``sample_interval`` environment steps
+        (T_sample = 1k in the paper).
+    :param posterior_update_interval: recompute the BLR posterior every ``posterior_update_interval``
+        environment steps (T_bayes = 10 * T_target = 100k in the paper).
+    :param posterior_batch_size: number of replay transitions drawn uniformly for each posterior update
+        (B = 100k in the paper; ``min(B, replay size)`` when the buffer holds fewer).
+    :param prior_variance: prior variance s^2 of every BLR weight (0.001 in the paper)
+    :param noise_variance: noise variance s_eps^2 of the regression targets (1 in the paper)
+    :param covariance_scale: factor on the posterior covariance when drawing ``W`` (1 in the paper;
+        the authors' code uses 0.001). 0 acts greedily on the posterior mean.
+    :param loss_weights: weights of the torso's prediction ``[W^T phi(x)]_a`` in the loss: ``"sample"``, the
+        Thompson draw (paper, Algorithm 1 line 14), or ``"mean"``, the posterior mean (authors' code).
+    :param loss: ``"mse"``, the squared error of Algorithm 1 line 14 (paper and authors' code), or ``"huber"``,
+        the smooth L1 loss of SB3's DQN.
+    :param resample_on_episode_end: also redraw an environment's Thompson weights when its episode ends
+        (not in the paper; one draw per episode is the classic form of posterior sampling).
+    :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation. Without ``optimizer_class``
+        the paper's optimizer is used: RMSProp with momentum 0.95 (``alpha=0.95, eps=0.01, centered=True``, as
+        in the authors' code and the DQN setting the paper refers to).
+    :param verbose: the verbosity level: 0 no output, 1 info, 2 debug
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    # Samples per batched forward pass of a posterior update: bounds its memory, not its result.
+    posterior_chunk_size: int = 2048
+    feature_net: FeatureNetwork
+    feature_net_target: FeatureNetwork
+    policy: BDQNPolicy
+
+    def __init__(
+        self,
+        policy: str | type[BDQNPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 0.0025,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 32,
+        tau: float = 1.0,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 4,
+        gradient_steps: int = 1,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        target_update_interval: int = 10_000,
+        sample_interval: int = 1_000,
+        posterior_update_interval: int = 100_000,
+        posterior_batch_size: int = 100_000,
+        prior_variance: float = 0.001,
+        noise_variance: float = 1.0,
+        covariance_scale: float = 1.0,
+        loss_weights: Literal["sample", "mean"] = "sample",
+        loss: Literal["mse", "huber"] = "mse",
+        resample_on_episode_end: bool = False,
+        max_grad_norm: float | None = 10,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        for name, value in (
+            ("batch_size", batch_size),
+            ("target_update_interval", target_update_interval),
+            ("sample_interval", sample_interval),
+            ("posterior_update_interval", posterior_update_interval),
+            ("posterior_batch_size", posterior_batch_size),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        for variance_name, variance in (("prior_variance", prior_variance), ("noise_variance", noise_variance)):
+            if not (math.isfinite(variance) and variance > 0):
+                raise ValueError(f"{variance_name} must be a finite positive float, got {variance!r}")
+        if not (math.isfinite(covariance_scale) and covariance_scale >= 0):
+            raise ValueError(f"covariance_scale must be a finite float >= 0, got {covariance_scale!r}")
+        if loss_weights not in ("sample", "mean"):
+            raise ValueError(f"loss_weights must be 'sample' (paper) or 'mean' (authors' code), got {loss_weights!r}")
+        if loss not in ("mse", "huber"):
+            raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
+
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=None,  # Thompson sampling explores
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            supported_action_spaces=(spaces.Discrete,),
+            support_multi_env=True,
+        )
+
+        self.target_update_interval = target_update_interval
+        self.sample_interval = sample_interval
+        self.posterior_update_interval = posterior_update_interval
+        self.posterior_batch_size = posterior_batch_size
+        self.prior_variance = prior_variance
+        self.noise_variance = noise_variance
+        self.covariance_scale = covariance_scale
+        self.loss_weights = loss_weights
+        self.loss = loss
+        self.resample_on_episode_end = resample_on_episode_end
+        self.max_grad_norm = max_grad_norm
+        # For updating the target network with multiple envs:
+        self._n_calls = 0
+        # Schedule counters, pickled with the model
+        self.n_posterior_updates = 0
+        self.n_thompson_resamples = 0
+        self.n_posterior_failures = 0
+
+        if "optimizer_class" not in self.policy_kwargs:
+            self.policy_kwargs["optimizer_class"] = th.optim.RMSprop
+            self.policy_kwargs["optimizer_kwargs"] = dict(alpha=0.95, momentum=0.95, eps=0.01, centered=True)
+
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self._create_aliases()
+        # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996
+        self.batch_norm_stats = get_parameters_by_name(self.feature_net, ["running_"])
+        self.batch_norm_stats_target = get_parameters_by_name(self.feature_net_target, ["running_"])
+        self.policy.blr_head.reset_to_prior(self.prior_variance, self.n_envs)
+        if self.n_envs > self.target_update_interval:
+            warnings.warn(
+                "The number of environments used is greater than the target network "
+                f"update interval ({self.n_envs} > {self.target_update_interval}), "
+                "therefore the target network will be updated after each call to env.step() "
+                f"which corresponds to {self.n_envs} steps."
+            )
+
+    def _create_aliases(self) -> None:
+        self.feature_net = self.policy.feature_net
+        self.feature_net_target = self.policy.feature_net_target
+
+    def _on_step(self) -> None:
+        """Update the target torso every ``target_update_interval`` steps (Algorithm 1 line 15-16)."""
+        self._n_calls += 1
+        # Account for multiple environments: each call to step() corresponds to n_envs transitions
+        if self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
+            polyak_update(self.feature_net.parameters(), self.feature_net_target.parameters(), self.tau)
+            polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """Train the torso with the double-DQN loss of Algorithm 1 line 12-14; the BLR weights stay fixed."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        head = self.policy.blr_head
+        sampled_weights = head.thompson_weights[0]
+        prediction_weights = sampled_weights if self.loss_weights == "sample" else head.posterior_mean
+
+        losses = []
+        for _ in range(gradient_steps):
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            # For n-step replay, discount factor is gamma**n_steps (when no early termination)
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            with th.no_grad():
+                target_q_values = self._regression_targets(
+                    replay_data.next_observations, replay_data.rewards, replay_data.dones, discounts
+                )
+            current_q_values = head.q_values(self.feature_net(replay_data.observations), prediction_weights)
+            current_q_values = th.gather(current_q_values, dim=1, index=replay_data.actions.long())
+            if self.loss == "mse":
+                loss = F.mse_loss(current_q_values, target_q_values)
+            else:
+                loss = F.smooth_l1_loss(current_q_values, target_q_values)
+            losses.append(loss.item())
+
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            if self.max_grad_norm is not None:
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+            self.policy.optimizer.step()
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/loss", np.mean(losses))
+
+    def _regression_targets(
+        self, next_observations: Any, rewards: th.Tensor, dones: th.Tensor, discounts: th.Tensor | float
+    ) -> th.Tensor:
+        """``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9)."""
+        head = self.policy.blr_head
+        next_actions = head.q_values(self.feature_net(next_observations), head.thompson_weights[0]).argmax(dim=1, keepdim=True)
+        next_q_values = head.q_values(self.feature_net_target(next_observations), head.target_weights)
+        next_q_values = th.gather(next_q_values, dim=1, index=next_actions)
+        return rewards + (1 - dones) * discounts * next_q_values
+
+    def update_posterior(self) -> None:
+        """
+        Recompute the BLR posterior from ``min(B, replay size)`` uniformly drawn transitions (Eq. 5):
+        features from the current torso, targets from the target torso and ``W_target``; then set
+        ``W_target`` to the posterior mean and redraw ``W``.
+
+        If the statistics are not finite or cannot be factorised, the previous posterior is kept and the
+        failure is warned about and logged (``posterior/n_failures``).
+        """
+        assert self.replay_buffer is not None, "update_posterior needs a replay buffer"
+        n_transitions = min(self.posterior_batch_size, self.replay_buffer.size() * self.n_envs)
+        if n_transitions == 0:
+            return
+        start_time = time.perf_counter()
+        head = self.policy.blr_head
+        self.policy.set_training_mode(False)
+        stats = blr.BLRStatistics(head.n_actions, head.features_dim, device=self.device)
+        features, actions = [], []
+        try:
+            with th.no_grad():
+                for start in range(0, n_transitions, self.posterior_chunk_size):
+                    data = self.replay_buffer.sample(
+                        min(self.posterior_chunk_size, n_transitions - start), env=self._vec_normalize_env
+                    )
+                    discounts = data.discounts if data.discounts is not None else self.gamma
+                    targets = self._regression_targets(data.next_observations, data.rewards, data.dones, discounts)
+                    features.append(self.feature_net(data.observations))
+                    actions.append(data.actions.reshape(-1))
+                    stats.update(features[-1], actions[-1], targets)
+                mean, precision_cholesky = blr.posterior(stats, self.prior_variance, self.noise_variance)
+                if not bool(th.isfinite(mean).all()):
+                    raise blr.NonFiniteStatisticsError("the posterior mean is not finite")
+        except (blr.NonFiniteStatisticsError, th.linalg.LinAlgError) as error:
+            self.n_posterior_failures += 1
+            warnings.warn(f"BDQN posterior update skipped, previous posterior kept: {error}")
+            self._record("posterior/n_failures", self.n_posterior_failures)
+            return
+        head.set_posterior(mean, precision_cholesky)
+        head.resample(n_samples=self.n_envs, covariance_scale=self.covariance_scale)
+        self.n_posterior_updates += 1
+
+        std = blr.predictive_std(precision_cholesky, th.cat(features), th.cat(actions)).mean().item()
+        self._record("posterior/n_updates", self.n_posterior_updates)
+        self._record("posterior/update_time_s", time.perf_counter() - start_time)
+        self._record("posterior/batch_size", n_transitions)
+        self._record("posterior/predictive_std", std)
+
+    def resample_weights(self, indices: list[int] | None = None) -> None:
+        """
+        Draw new Thompson weights ``W ~ N(W_target, covariance_scale * Cov)``, one set per environment.
+
+        :param indices: redraw only the weights of these environments (default: all)
+        """
+        self.policy.blr_head.resample(
+            n_samples=self.n_envs if indices is None else None, indices=indices, covariance_scale=self.covariance_scale
+        )
+        if indices is None:
+            self.n_thompson_resamples += 1
+
+    def _record(self, key: str, value: float) -> None:
+        # update_posterior may be called outside learn(), before a logger exists
+        if hasattr(self, "_logger"):
+            self.logger.record(key, value)
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        """Install the posterior-update and Thompson-sampling callbacks before the user's callbacks."""
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        callbacks = [PosteriorUpdateCallback(), ThompsonSamplingCallback(), callback]
+        if progress_bar:
+            callbacks.append(ProgressBarCallback())
+        combined = CallbackList(callbacks)
+        combined.init_callback(self)
+        return combined
+
+    def learn(
+        self: SelfBDQN,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "BDQN",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfBDQN:
+        if self.policy.blr_head.n_samples != self.n_envs:
+            # Loaded with another number of environments: one Thompson draw per environment
+            self.policy.blr_head.resample(n_samples=self.n_envs, covariance_scale=self.covariance_scale)
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "feature_net", "feature_net_target"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], []

@@ -1,0 +1,61 @@
+"""
+The two BDQN schedules, as SB3 callbacks that ``BDQN.learn`` installs before the user's callbacks.
+
+Both fire when ``model.num_timesteps`` crosses a multiple of their period, so they depend on nothing but
+the step counter: repeated ``learn(reset_num_timesteps=False)`` calls and save/load continue the schedule.
+"""
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+if TYPE_CHECKING:
+    from sb3_bdqn.bdqn import BDQN
+
+
+def crossed_multiple(num_timesteps: int, n_envs: int, period: int) -> bool:
+    """Whether the last ``env.step()`` (``n_envs`` transitions) reached or passed a multiple of ``period``."""
+    return num_timesteps // period > (num_timesteps - n_envs) // period
+
+
+class PosteriorUpdateCallback(BaseCallback):
+    """
+    Recompute the BLR posterior every ``model.posterior_update_interval`` steps (T_bayes, Algorithm 1 line 18-19):
+    then ``W_target`` becomes the posterior mean and the Thompson weights are redrawn.
+    """
+
+    model: "BDQN"
+
+    def _on_step(self) -> bool:
+        if crossed_multiple(self.num_timesteps, self.model.n_envs, self.model.posterior_update_interval):
+            self.model.update_posterior()
+        return True
+
+
+class ThompsonSamplingCallback(BaseCallback):
+    """
+    Redraw the Thompson weights ``W ~ N(W_target, Cov)`` every ``model.sample_interval`` steps
+    (T_sample, Algorithm 1 line 6-7), and, when ``model.resample_on_episode_end`` is set, also redraw the
+    weights of each environment whose episode just ended. Logs how often the Thompson action differed
+    from the mean-greedy action since the last rollout.
+    """
+
+    model: "BDQN"
+
+    def _on_step(self) -> bool:
+        model = self.model
+        if crossed_multiple(self.num_timesteps, model.n_envs, model.sample_interval):
+            model.resample_weights()
+        elif model.resample_on_episode_end:
+            ended = np.flatnonzero(self.locals["dones"])
+            if ended.size > 0:
+                model.resample_weights(indices=ended.tolist())
+        return True
+
+    def _on_rollout_end(self) -> None:
+        head = self.model.policy.blr_head
+        if head.n_thompson_actions > 0:
+            self.logger.record("rollout/thompson_disagreement", head.n_disagreements.item() / head.n_thompson_actions)
+            head.n_disagreements.zero_()
+            head.n_thompson_actions = 0

@@ -1,0 +1,351 @@
+"""End-to-end behaviour of the BDQN algorithm: runs, schedules, predict, save/load, seeding, bad input."""
+
+from copy import deepcopy
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv, SimpleMultiObsEnv
+from stable_baselines3.common.torch_layers import NatureCNN
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_bdqn import BDQN, CnnPolicy, MlpPolicy, MultiInputPolicy, blr
+from sb3_bdqn.policies import BDQNPolicy
+
+SMALL = dict(
+    learning_starts=50,
+    buffer_size=2_000,
+    batch_size=16,
+    target_update_interval=100,
+    sample_interval=40,
+    posterior_update_interval=150,
+    posterior_batch_size=500,
+    policy_kwargs=dict(net_arch=[16], optimizer_class=th.optim.Adam),
+    learning_rate=1e-3,
+)
+
+
+def small_model(env="CartPole-v1", **kwargs) -> BDQN:
+    return BDQN("MlpPolicy", env, **{**SMALL, **kwargs})
+
+
+def test_public_api():
+    assert BDQN.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
+    model = BDQN("MlpPolicy", "CartPole-v1")
+    # paper defaults (Sec. VI)
+    assert (model.target_update_interval, model.sample_interval) == (10_000, 1_000)
+    assert (model.posterior_update_interval, model.posterior_batch_size) == (100_000, 100_000)
+    assert (model.prior_variance, model.noise_variance, model.gamma, model.batch_size) == (0.001, 1.0, 0.99, 32)
+    assert model.train_freq.frequency == 4 and model.buffer_size == 1_000_000 and model.learning_rate == 0.0025
+    optimizer = model.policy.optimizer
+    assert isinstance(optimizer, th.optim.RMSprop)
+    assert optimizer.defaults["momentum"] == 0.95 and optimizer.defaults["alpha"] == 0.95
+    # the optimizer trains the torso only; the BLR head holds buffers, no parameters
+    assert list(model.policy.blr_head.parameters()) == []
+    assert {id(p) for group in optimizer.param_groups for p in group["params"]} == {
+        id(p) for p in model.policy.feature_net.parameters()
+    }
+
+
+def test_mlp_cartpole_learns_and_logs():
+    model = small_model(seed=0)
+    model.learn(600)
+    logged = model.logger.name_to_value
+    for key in ("train/loss", "rollout/thompson_disagreement"):
+        assert key in logged
+    assert model.n_posterior_updates == 4
+    assert model.n_posterior_failures == 0
+
+
+def test_cnn_fake_images():
+    env = FakeImageEnv(screen_height=40, screen_width=40, n_channels=1, discrete=True)
+    model = BDQN(
+        "CnnPolicy",
+        env,
+        **{**SMALL, "policy_kwargs": dict(features_extractor_kwargs=dict(features_dim=32))},
+        optimize_memory_usage=True,
+        replay_buffer_kwargs=dict(handle_timeout_termination=False),
+    )
+    assert isinstance(model.policy.feature_net.features_extractor, NatureCNN)
+    assert model.policy.blr_head.features_dim == 32
+    model.learn(300)
+    assert model.n_posterior_updates == 2
+
+
+def test_cnn_policy_is_the_papers_network():
+    env = FakeImageEnv(screen_height=84, screen_width=84, n_channels=4, discrete=True)
+    model = BDQN("CnnPolicy", env, buffer_size=10)
+    assert model.policy.feature_net.phi_dim == 512
+    obs = th.as_tensor(env.observation_space.sample()[None]).permute(0, 3, 1, 2)
+    assert model.policy.feature_net(obs).shape == (1, 512)
+
+
+def test_multi_input_dict_env():
+    model = BDQN("MultiInputPolicy", SimpleMultiObsEnv(random_start=False), **SMALL)
+    model.learn(300)
+    assert model.n_posterior_updates == 2
+
+
+def test_each_env_acts_with_its_own_draw():
+    env = make_vec_env("CartPole-v1", n_envs=2, seed=0)
+    model = BDQN("MlpPolicy", env, **SMALL, seed=0)
+    head = model.policy.blr_head
+    assert head.thompson_weights.shape == (2, 2, 16)
+    assert not th.allclose(head.thompson_weights[0], head.thompson_weights[1])
+    # row i of a batch of n_envs observations is scored with draw i
+    obs = th.randn(2, 4)
+    features = model.policy.feature_net(obs)
+    expected = th.stack([features[i] @ head.thompson_weights[i].T for i in range(2)])
+    assert th.allclose(head.thompson_q_values(features), expected)
+    model.learn(400)
+    # with 2 envs each step is 2 transitions: schedules follow num_timesteps
+    assert model.num_timesteps == 400
+    assert model.n_thompson_resamples == 400 // SMALL["sample_interval"]
+    assert model.n_posterior_updates == 400 // SMALL["posterior_update_interval"]
+
+
+def test_resample_on_episode_end():
+    env = make_vec_env("CartPole-v1", n_envs=2, seed=0)
+    model = BDQN("MlpPolicy", env, **{**SMALL, "sample_interval": 10**6}, resample_on_episode_end=True, seed=0)
+    before = model.policy.blr_head.thompson_weights.clone()
+
+    class Watch(BaseCallback):
+        changed: list[np.ndarray] = []  # noqa: RUF012
+
+        def _on_step(self) -> bool:
+            nonlocal before
+            now = self.model.policy.blr_head.thompson_weights
+            changed = (now != before).flatten(1).any(dim=1).numpy()
+            if changed.any():
+                # only the envs whose episode just ended were redrawn
+                assert np.array_equal(changed, self.locals["dones"]), (changed, self.locals["dones"])
+                self.changed.append(changed)
+            before = now.clone()
+            return True
+
+    # posterior updates redraw everything: keep them out of the way
+    model.posterior_update_interval = 10**6
+    model.learn(300, callback=Watch())
+    assert len(Watch.changed) > 0
+
+
+def schedule_counts(model: BDQN) -> tuple[int, int]:
+    return model.n_thompson_resamples, model.n_posterior_updates
+
+
+def test_schedules_continue_across_learn_calls_and_save_load(tmp_path):
+    one_go = small_model(seed=1)
+    one_go.learn(960)
+    assert schedule_counts(one_go) == (960 // 40, 960 // 150)
+
+    split = small_model(seed=1)
+    split.learn(480)
+    assert schedule_counts(split) == (480 // 40, 480 // 150)
+    split.learn(480, reset_num_timesteps=False)
+    assert split.num_timesteps == 960
+    assert schedule_counts(split) == schedule_counts(one_go)
+
+    resumed = small_model(seed=1)
+    resumed.learn(480)
+    resumed.save(tmp_path / "half.zip")
+    loaded = BDQN.load(tmp_path / "half.zip", env=resumed.get_env())
+    assert schedule_counts(loaded) == (480 // 40, 480 // 150)
+    loaded.learn(480, reset_num_timesteps=False)
+    assert schedule_counts(loaded) == schedule_counts(one_go)
+
+
+def test_predict_semantics():
+    model = BDQN("MlpPolicy", IdentityEnv(5), policy_kwargs=dict(net_arch=[8]), seed=0)
+    head = model.policy.blr_head
+    obs = np.array([0, 1, 2, 3, 4])
+    features = model.policy.feature_net(model.policy.obs_to_tensor(obs)[0])
+    # make the mean prefer action 0 everywhere and the Thompson draw action 4
+    mean = th.zeros(5, 8)
+    mean[0] = 1.0
+    sample = th.zeros(1, 5, 8)
+    sample[0, 4] = 1.0
+    head.posterior_mean.copy_(mean)
+    head.thompson_weights.copy_(sample)
+    assert (features.sum(dim=1) > 0).all()  # the check below needs non-zero features
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], 0)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 4)
+    # no epsilon-greedy: stochastic predictions are a fixed function of the current draw
+    for _ in range(20):
+        np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 4)
+    # resampling from a posterior concentrated on the mean gives the mean's action
+    head.precision_cholesky.copy_(head.precision_cholesky * 1e6)
+    model.resample_weights()
+    np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 0)
+
+
+def test_posterior_update_follows_equation_5_and_9():
+    model = small_model(seed=3)
+    model.learn(200)
+    head = model.policy.blr_head
+    # freeze the replay batch so the reference sees the same transitions
+    batch = model.replay_buffer.sample(120)
+    model.replay_buffer.sample = lambda n, env=None: batch  # type: ignore[method-assign]
+    model.posterior_batch_size = 120
+    with th.no_grad():
+        phi = model.feature_net(batch.observations).double().numpy()
+        next_phi = model.feature_net(batch.next_observations)
+        next_actions = (next_phi @ head.thompson_weights[0].T).argmax(dim=1)
+        next_target = (model.feature_net_target(batch.next_observations) @ head.posterior_mean.T).gather(
+            1, next_actions[:, None]
+        )
+        targets = (batch.rewards + (1 - batch.dones) * model.gamma * next_target).double().numpy().ravel()
+    actions = batch.actions.numpy().ravel()
+    model.update_posterior()
+    for action in range(2):
+        x, y = phi[actions == action], targets[actions == action]
+        precision = x.T @ x / model.noise_variance + np.eye(16) / model.prior_variance
+        expected_mean = np.linalg.solve(precision, x.T @ y / model.noise_variance)
+        np.testing.assert_allclose(head.posterior_mean[action].numpy(), expected_mean, rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(
+            (head.precision_cholesky[action] @ head.precision_cholesky[action].T).numpy(), precision, rtol=1e-5
+        )
+    # W_target is the posterior mean
+    assert head.target_weights is head.posterior_mean
+    assert model.logger.name_to_value["posterior/batch_size"] == 120
+    assert model.logger.name_to_value["posterior/predictive_std"] > 0
+
+
+def test_gradient_reaches_torso_only():
+    model = small_model(seed=0, learning_starts=10**6)
+    model.learn(200)  # fill the buffer, no training yet
+    head_state = deepcopy(model.policy.blr_head.state_dict())
+    torso_state = deepcopy(model.feature_net.state_dict())
+    model.train(gradient_steps=5, batch_size=16)
+    for key, value in model.policy.blr_head.state_dict().items():
+        assert th.equal(value, head_state[key])
+    assert any(not th.equal(value, torso_state[key]) for key, value in model.feature_net.state_dict().items())
+
+
+def test_non_finite_features_keep_previous_posterior():
+    model = small_model(seed=0)
+    model.learn(200)
+    head = model.policy.blr_head
+    mean_before = head.posterior_mean.clone()
+    with th.no_grad():
+        next(model.feature_net.parameters()).fill_(float("nan"))
+    with pytest.warns(UserWarning, match="posterior update skipped"):
+        model.update_posterior()
+    assert model.n_posterior_failures == 1
+    assert th.equal(head.posterior_mean, mean_before)
+    assert th.isfinite(head.posterior_mean).all() and th.isfinite(head.precision_cholesky).all()
+
+
+def test_seed_reproducibility():
+    runs = []
+    for _ in range(2):
+        model = small_model(seed=42)
+        model.learn(500)
+        runs.append(deepcopy(model.policy.state_dict()))
+    for key in runs[0]:
+        assert th.equal(runs[0][key], runs[1][key]), key
+    other = small_model(seed=43)
+    other.learn(500)
+    assert not th.equal(other.policy.blr_head.posterior_mean, runs[0]["blr_head.posterior_mean"])
+
+
+def test_save_load_random_parameters(tmp_path):
+    """SB3's test_save_load: overwrite every stored tensor with random values, save, reload."""
+    env = DummyVecEnv([lambda: gym.make("CartPole-v1")])
+    model = BDQN("MlpPolicy", env, **SMALL)
+    model.learn(300)
+    env.reset()
+    observations = np.concatenate([env.step([env.action_space.sample()])[0] for _ in range(10)], axis=0)
+    original = deepcopy(model.get_parameters())
+    random_params = {
+        name: params if "optim" in name else {key: th.rand_like(value) for key, value in params.items()}
+        for name, params in original.items()
+    }
+    model.set_parameters(random_params, exact_match=True)
+    params = model.get_parameters()
+    for name in original:
+        for key in original[name]:
+            if "optim" not in name:
+                assert not th.allclose(original[name][key], params[name][key]), key
+    selected, _ = model.predict(observations, deterministic=True)
+    stochastic, _ = model.predict(observations, deterministic=False)
+    model.save(tmp_path / "model.zip")
+    devices = ["cpu"] + (["cuda"] if th.cuda.is_available() else [])
+    for device in devices:
+        loaded = BDQN.load(tmp_path / "model.zip", env=env, device=device)
+        assert loaded.policy.device.type == device
+        new = loaded.get_parameters()
+        for key in params["policy"]:
+            assert th.equal(params["policy"][key], new["policy"][key].cpu()), key
+            assert params["policy"][key].dtype == new["policy"][key].dtype
+        np.testing.assert_array_equal(loaded.predict(observations, deterministic=True)[0], selected)
+        np.testing.assert_array_equal(loaded.predict(observations, deterministic=False)[0], stochastic)
+        loaded.learn(300)
+
+
+def test_load_with_other_number_of_envs(tmp_path):
+    model = small_model(seed=0)
+    model.learn(100)
+    model.save(tmp_path / "one.zip")
+    loaded = BDQN.load(tmp_path / "one.zip", env=make_vec_env("CartPole-v1", n_envs=3))
+    loaded.learn(150)
+    assert loaded.policy.blr_head.thompson_weights.shape[0] == 3
+
+
+def test_policy_save_load(tmp_path):
+    model = small_model(seed=0)
+    model.learn(200)
+    model.policy.save(tmp_path / "policy.pth")
+    policy = BDQNPolicy.load(tmp_path / "policy.pth")
+    obs = np.random.default_rng(0).normal(size=(7, 4)).astype(np.float32)
+    np.testing.assert_array_equal(policy.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(prior_variance=0.0), "prior_variance"),
+        (dict(prior_variance=float("nan")), "prior_variance"),
+        (dict(noise_variance=-1.0), "noise_variance"),
+        (dict(covariance_scale=-0.1), "covariance_scale"),
+        (dict(sample_interval=0), "sample_interval"),
+        (dict(posterior_update_interval=-5), "posterior_update_interval"),
+        (dict(posterior_batch_size=0), "posterior_batch_size"),
+        (dict(posterior_batch_size=10.5), "posterior_batch_size"),
+        (dict(batch_size=0), "batch_size"),
+        (dict(target_update_interval=0), "target_update_interval"),
+        (dict(loss_weights="max"), "loss_weights"),
+        (dict(loss="l1"), "loss"),
+        (dict(policy_kwargs=dict(net_arch=[16, 0])), "feature size"),
+    ],
+)
+def test_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        BDQN("MlpPolicy", "CartPole-v1", **kwargs)
+
+
+def test_non_discrete_action_space_is_refused():
+    with pytest.raises(AssertionError, match="Discrete"):
+        BDQN("MlpPolicy", "Pendulum-v1")
+
+
+@pytest.mark.parametrize("kwargs", [dict(replay_buffer_class=ReplayBuffer), dict(n_steps=3)])
+def test_replay_buffer_options(kwargs):
+    model = small_model(seed=0, **kwargs)
+    model.learn(300)
+    assert model.n_posterior_updates == 2
+    if "n_steps" in kwargs:
+        assert model.replay_buffer.sample(4).discounts is not None  # n-step discounts reach the targets
+
+
+def test_blr_statistics_accept_features_of_the_policy_dtype():
+    # the head stores float32 weights but the posterior math runs in float64
+    model = small_model(seed=0)
+    head = model.policy.blr_head
+    assert head.posterior_mean.dtype == th.float32 and head.precision_cholesky.dtype == th.float64
+    stats = blr.BLRStatistics(head.n_actions, head.features_dim)
+    stats.update(th.randn(10, 16), th.randint(0, 2, (10,)), th.randn(10))
+    assert stats.gram.dtype == th.float64
