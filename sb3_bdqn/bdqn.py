@@ -190,6 +190,7 @@ class BDQN(OffPolicyAlgorithm):
         self.n_posterior_updates = 0
         self.n_thompson_resamples = 0
         self.n_posterior_failures = 0
+        self.posterior_update_pending = False
 
         if "optimizer_class" not in self.policy_kwargs:
             self.policy_kwargs["optimizer_class"] = th.optim.RMSprop
@@ -261,14 +262,30 @@ class BDQN(OffPolicyAlgorithm):
         self.logger.record("train/loss", np.mean(losses))
 
     def _regression_targets(
-        self, next_observations: Any, rewards: th.Tensor, dones: th.Tensor, discounts: th.Tensor | float
+        self,
+        next_observations: Any,
+        rewards: th.Tensor,
+        dones: th.Tensor,
+        discounts: th.Tensor | float,
+        target_is_online: bool = False,
     ) -> th.Tensor:
-        """``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9)."""
+        """
+        ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9).
+
+        :param target_is_online: the target torso equals the online one, so one forward pass serves both
+        """
         head = self.policy.blr_head
-        next_actions = head.q_values(self.feature_net(next_observations), head.thompson_weights[0]).argmax(dim=1, keepdim=True)
-        next_q_values = head.q_values(self.feature_net_target(next_observations), head.target_weights)
-        next_q_values = th.gather(next_q_values, dim=1, index=next_actions)
+        next_features = self.feature_net(next_observations)
+        next_actions = head.q_values(next_features, head.thompson_weights[0]).argmax(dim=1, keepdim=True)
+        if not target_is_online:
+            next_features = self.feature_net_target(next_observations)
+        next_q_values = th.gather(head.q_values(next_features, head.target_weights), dim=1, index=next_actions)
         return rewards + (1 - dones) * discounts * next_q_values
+
+    def _target_is_online(self) -> bool:
+        """Whether the target torso is an exact copy of the online one (right after a hard update)."""
+        online, target = self.feature_net.state_dict(), self.feature_net_target.state_dict()
+        return all(th.equal(online[key], target[key]) for key in online)
 
     def update_posterior(self) -> None:
         """
@@ -280,12 +297,14 @@ class BDQN(OffPolicyAlgorithm):
         failure is warned about and logged (``posterior/n_failures``).
         """
         assert self.replay_buffer is not None, "update_posterior needs a replay buffer"
+        self.posterior_update_pending = False
         n_transitions = min(self.posterior_batch_size, self.replay_buffer.size() * self.n_envs)
         if n_transitions == 0:
             return
         start_time = time.perf_counter()
         head = self.policy.blr_head
         self.policy.set_training_mode(False)
+        target_is_online = self._target_is_online()
         stats = blr.BLRStatistics(head.n_actions, head.features_dim, device=self.device)
         features, actions = [], []
         try:
@@ -295,7 +314,9 @@ class BDQN(OffPolicyAlgorithm):
                         min(self.posterior_chunk_size, n_transitions - start), env=self._vec_normalize_env
                     )
                     discounts = data.discounts if data.discounts is not None else self.gamma
-                    targets = self._regression_targets(data.next_observations, data.rewards, data.dones, discounts)
+                    targets = self._regression_targets(
+                        data.next_observations, data.rewards, data.dones, discounts, target_is_online
+                    )
                     features.append(self.feature_net(data.observations))
                     actions.append(data.actions.reshape(-1))
                     stats.update(features[-1], actions[-1], targets)

@@ -23,14 +23,22 @@ class PosteriorUpdateCallback(BaseCallback):
     """
     Recompute the BLR posterior every ``model.posterior_update_interval`` steps (T_bayes, Algorithm 1 line 18-19):
     then ``W_target`` becomes the posterior mean and the Thompson weights are redrawn.
+
+    A crossing of the period marks the update as pending on the model (so a checkpoint taken in between keeps
+    it) and the update runs at the end of that rollout, after the step's target-network update: the order of
+    Algorithm 1 (line 15-16 before line 18-19), at most ``train_freq`` steps later and before any gradient step.
     """
 
     model: "BDQN"
 
     def _on_step(self) -> bool:
         if crossed_multiple(self.num_timesteps, self.model.n_envs, self.model.posterior_update_interval):
-            self.model.update_posterior()
+            self.model.posterior_update_pending = True
         return True
+
+    def _on_rollout_end(self) -> None:
+        if self.model.posterior_update_pending:
+            self.model.update_posterior()
 
 
 class ThompsonSamplingCallback(BaseCallback):

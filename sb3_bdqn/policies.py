@@ -165,13 +165,28 @@ class BLRHead(nn.Module):
         """
         if weights.ndim == 2:
             return features @ weights.T
-        return th.einsum("nd,nad->na", features, weights)
+        return th.bmm(weights, features.unsqueeze(-1)).squeeze(-1)
 
     def thompson_q_values(self, features: th.Tensor) -> th.Tensor:
         """Q-values under the Thompson draws: row i uses draw i when there is one draw per row, else draw 0."""
-        if features.shape[0] == self.n_samples:
+        if self.n_samples > 1 and features.shape[0] == self.n_samples:
             return self.q_values(features, self.thompson_weights)
         return self.q_values(features, self.thompson_weights[0])
+
+    def thompson_actions(self, features: th.Tensor) -> th.Tensor:
+        """Greedy actions under the Thompson draws; counts how often they differ from the mean-greedy ones."""
+        if self.n_samples > 1 and features.shape[0] == self.n_samples:
+            actions = self.thompson_q_values(features).argmax(dim=1)
+            mean_actions = self.q_values(features, self.posterior_mean).argmax(dim=1)
+        else:
+            # one matmul for both weight sets: this runs at every env step
+            both = features @ th.cat([self.thompson_weights[0], self.posterior_mean]).T
+            actions, mean_actions = both.view(-1, 2, self.n_actions).argmax(dim=2).unbind(dim=1)
+        if self.n_disagreements.device != actions.device:
+            self.n_disagreements = self.n_disagreements.to(actions.device)
+        self.n_disagreements += (actions != mean_actions).sum()
+        self.n_thompson_actions += actions.numel()
+        return actions
 
     def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
         # The number of draws follows n_envs, which may differ between save and load: adopt the saved shape.
@@ -263,14 +278,9 @@ class BDQNPolicy(BasePolicy):
 
     def _predict(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         features = self.feature_net(obs)
-        greedy_mean = self.blr_head.q_values(features, self.blr_head.posterior_mean).argmax(dim=1)
         if deterministic:
-            return greedy_mean.reshape(-1)
-        thompson = self.blr_head.thompson_q_values(features).argmax(dim=1)
-        head = self.blr_head
-        head.n_disagreements = head.n_disagreements.to(thompson.device) + (thompson != greedy_mean).sum()
-        head.n_thompson_actions += thompson.numel()
-        return thompson.reshape(-1)
+            return self.blr_head.q_values(features, self.blr_head.posterior_mean).argmax(dim=1).reshape(-1)
+        return self.blr_head.thompson_actions(features).reshape(-1)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -349,3 +349,20 @@ def test_blr_statistics_accept_features_of_the_policy_dtype():
     stats = blr.BLRStatistics(head.n_actions, head.features_dim)
     stats.update(th.randn(10, 16), th.randint(0, 2, (10,)), th.randn(10))
     assert stats.gram.dtype == th.float64
+
+
+def test_posterior_update_runs_after_the_target_update_of_its_step(tmp_path):
+    # T_bayes = T_target: Algorithm 1 updates the target torso first, so the posterior sees phi_target == phi
+    model = small_model(seed=0, target_update_interval=100, posterior_update_interval=100, learning_starts=0)
+    seen = []
+    is_online = model._target_is_online
+    model._target_is_online = lambda: seen.append(is_online()) or seen[-1]  # type: ignore[method-assign]
+    model.learn(400)
+    assert seen == [True] * 4
+    # a pending update survives a checkpoint taken before it ran
+    model.posterior_update_pending = True
+    model.save(tmp_path / "pending.zip")
+    loaded = BDQN.load(tmp_path / "pending.zip", env=model.get_env())
+    assert loaded.posterior_update_pending
+    loaded.learn(4, reset_num_timesteps=False)
+    assert not loaded.posterior_update_pending and loaded.n_posterior_updates == 5

@@ -1,0 +1,198 @@
+"""
+Overhead of BDQN over SB3's DQN, measured side by side in one run.
+
+1. Wall-clock per env step of BDQN vs DQN with the same torso, train_freq and gradient steps, in interleaved
+   chunks of ``--chunk`` steps (the order alternates every round), on CartPole-v1 (MlpPolicy) and MinAtar
+   Breakout (MinAtar CNN). BDQN's times include its amortised posterior updates.
+2. Posterior update time vs plain no-grad forward passes of the same torso over the same B replay transitions
+   (Nature CNN on 84x84x4 frames, d = 512, |A| = 18).
+
+    python benchmarks/overhead.py                      # all of it (~6 min on 2 CPU cores)
+    python benchmarks/overhead.py --skip-steps --posterior-batch-size 100000 --device cuda
+"""
+
+import argparse
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import DQN
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import DummyVecEnv, VecTransposeImage
+
+from sb3_bdqn import BDQN
+
+
+def make_env(env_id: str) -> gym.Env:
+    if env_id.startswith("MinAtar/"):
+        from minatar.gym import register_envs
+
+        from sb3_bdqn.zoo_utils import MinAtarWrapper
+
+        register_envs()
+        return MinAtarWrapper(gym.make(env_id))
+    return gym.make(env_id)
+
+
+def step_time_pair(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tuple[list[float], list[float]]:
+    common = dict(
+        buffer_size=50_000,
+        learning_starts=1_000,
+        batch_size=32,
+        train_freq=4,
+        gradient_steps=1,
+        target_update_interval=1_000,
+        learning_rate=1e-4,
+        device=args.device,
+        seed=0,
+    )
+    # The paper's ratios (T_sample = T_target / 10, T_bayes = B = 10 T_target) at T_target = 1000
+    bdqn = BDQN(
+        "MlpPolicy",
+        make_env(env_id),
+        sample_interval=100,
+        posterior_update_interval=10_000,
+        posterior_batch_size=10_000,
+        policy_kwargs={**policy_kwargs, "optimizer_class": th.optim.Adam},
+        **common,
+    )
+    dqn = DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **common)
+    times: dict[str, list[float]] = {"bdqn": [], "dqn": []}
+    models: dict[str, BaseAlgorithm] = {"bdqn": bdqn, "dqn": dqn}
+    for model in models.values():
+        model.learn(common["learning_starts"] + args.chunk)  # warm-up past learning_starts
+    for round_ in range(args.rounds):
+        order = ["bdqn", "dqn"] if round_ % 2 == 0 else ["dqn", "bdqn"]
+        for name in order:
+            start = time.perf_counter()
+            models[name].learn(args.chunk, reset_num_timesteps=False)
+            times[name].append((time.perf_counter() - start) / args.chunk)
+    return times["bdqn"], times["dqn"]
+
+
+def timed(function: Callable[[], object], repeats: int) -> list[float]:
+    durations = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        if th.cuda.is_available():
+            th.cuda.synchronize()
+        durations.append(time.perf_counter() - start)
+    return durations
+
+
+def posterior_update_timing(args: argparse.Namespace) -> None:
+    from stable_baselines3.common.envs import FakeImageEnv
+
+    n_actions, batch = 18, args.posterior_batch_size
+    fake = FakeImageEnv(screen_height=84, screen_width=84, n_channels=4, discrete=True)
+    fake.action_space = gym.spaces.Discrete(n_actions)
+    env = VecTransposeImage(DummyVecEnv([lambda: fake]))
+    model = BDQN(
+        "CnnPolicy",
+        env,
+        buffer_size=batch + 1,
+        posterior_batch_size=batch,
+        optimize_memory_usage=True,
+        replay_buffer_kwargs=dict(handle_timeout_termination=False),
+        device=args.device,
+        seed=0,
+    )
+    rng = np.random.default_rng(0)
+    assert model.replay_buffer is not None
+    obs_shape = model.observation_space.shape
+    assert obs_shape is not None
+    for _ in range(batch + 1):
+        model.replay_buffer.add(
+            rng.integers(0, 256, size=(1, *obs_shape), dtype=np.uint8),
+            rng.integers(0, 256, size=(1, *obs_shape), dtype=np.uint8),
+            rng.integers(0, n_actions, size=(1, 1)),
+            rng.normal(size=1).astype(np.float32),
+            np.zeros(1, dtype=np.float32),
+            [{}],
+        )
+    chunk = model.posterior_chunk_size
+
+    def forward(networks: tuple[str, ...]) -> Callable[[], None]:
+        def run() -> None:
+            with th.no_grad():
+                for start in range(0, batch, chunk):
+                    data = model.replay_buffer.sample(min(chunk, batch - start))  # type: ignore[union-attr]
+                    for net in networks:
+                        if net == "online(x)":
+                            model.feature_net(data.observations)
+                        elif net == "online(x')":
+                            model.feature_net(data.next_observations)
+                        else:
+                            model.feature_net_target(data.next_observations)
+
+        return run
+
+    def perturb_target() -> None:
+        with th.no_grad():
+            for parameter in model.feature_net_target.parameters():
+                parameter.add_(1e-3)
+
+    one_pass = forward(("online(x)",))
+    needed_passes = forward(("online(x)", "online(x')", "target(x')"))
+    synced_passes = forward(("online(x)", "online(x')"))
+    results: dict[str, list[float]] = {name: [] for name in ("one", "needed", "update", "synced", "update_synced")}
+    for _ in range(args.repeats):
+        perturb_target()
+        results["one"] += timed(one_pass, 1)
+        results["needed"] += timed(needed_passes, 1)
+        results["update"] += timed(model.update_posterior, 1)
+        model.feature_net_target.load_state_dict(model.feature_net.state_dict())
+        results["synced"] += timed(synced_passes, 1)
+        results["update_synced"] += timed(model.update_posterior, 1)
+    median = {name: float(np.median(values)) for name, values in results.items()}
+    print(
+        f"\nPosterior update, Nature CNN d=512 |A|=18, B={batch}, device={model.device}, chunk={chunk}, {args.repeats} repeats"
+    )
+    print(f"  plain forward, online torso over the B observations x     : {median['one']:8.2f} s")
+    print(f"  plain forward, online(x) + online(x') + target(x')        : {median['needed']:8.2f} s")
+    print(f"  posterior update (target torso != online torso)           : {median['update']:8.2f} s")
+    print(f"  plain forward, online(x) + online(x') (target == online)  : {median['synced']:8.2f} s")
+    print(f"  posterior update right after a target update              : {median['update_synced']:8.2f} s")
+    print(f"  ratio update / its forward passes (target != online)      : {median['update'] / median['needed']:8.3f}")
+    print(f"  ratio update / its forward passes (right after target upd): {median['update_synced'] / median['synced']:8.3f}")
+    print(f"  ratio update / one plain pass over x (target != online)   : {median['update'] / median['one']:8.3f}")
+    print(f"  ratio update / one plain pass over x (after target update): {median['update_synced'] / median['one']:8.3f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--chunk", type=int, default=5_000, help="env steps per timed chunk")
+    parser.add_argument("--rounds", type=int, default=4, help="interleaved rounds per algorithm")
+    parser.add_argument("--posterior-batch-size", type=int, default=10_000, help="B for the update timing")
+    parser.add_argument("--repeats", type=int, default=2, help="repeats of the update timing")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--skip-steps", action="store_true")
+    parser.add_argument("--skip-posterior", action="store_true")
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+
+    if not args.skip_steps:
+        from sb3_bdqn.zoo_utils import MinAtarCNN
+
+        cases = {
+            "CartPole-v1": dict(net_arch=[64, 64]),
+            "MinAtar/Breakout-v1": dict(features_extractor_class=MinAtarCNN, net_arch=[]),
+        }
+        print(f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32")
+        for env_id, policy_kwargs in cases.items():
+            bdqn, dqn = step_time_pair(env_id, policy_kwargs, args)
+            print(
+                f"  {env_id:22s} DQN {1e3 * np.mean(dqn):.3f} ms/step, BDQN {1e3 * np.mean(bdqn):.3f} ms/step, "
+                f"ratio of totals {np.sum(bdqn) / np.sum(dqn):.3f}, "
+                f"per-round ratios {', '.join(f'{b / d:.3f}' for b, d in zip(bdqn, dqn, strict=True))}"
+            )
+    if not args.skip_posterior:
+        posterior_update_timing(args)
+
+
+if __name__ == "__main__":
+    main()

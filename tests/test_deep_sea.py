@@ -1,0 +1,232 @@
+import csv
+import importlib
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.monitor import Monitor
+
+import sb3_bdqn.envs
+from sb3_bdqn.envs import (
+    BSUITE_MAPPING_SEED,
+    DeepSea,
+    bad_episode_fraction,
+    beats_dithering,
+    deep_sea_score,
+    episodes_to_solve,
+)
+
+
+def right_action(env: DeepSea) -> int:
+    row, column = env.position
+    return int(env.action_mapping[row, column])
+
+
+def left_action(env: DeepSea) -> int:
+    return 1 - right_action(env)
+
+
+def run_episode(env: DeepSea, choose, seed: int | None = None):
+    """Run one episode with ``choose(env) -> action``; return rewards, observations, last info."""
+    obs, _ = env.reset(seed=seed)
+    observations, rewards = [obs], []
+    terminated, truncated = False, False
+    info: dict = {}
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, info = env.step(choose(env))
+        observations.append(obs)
+        rewards.append(float(reward))
+    assert terminated and not truncated
+    return rewards, observations, info
+
+
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_env_checkers(deterministic: bool) -> None:
+    with warnings.catch_warnings():
+        # SB3 warns that a 2D observation is neither an image nor a vector (MlpPolicy flattens it)
+        warnings.simplefilter("ignore", UserWarning)
+        gym_check_env(DeepSea(size=6, deterministic=deterministic))
+        sb3_check_env(DeepSea(size=6, deterministic=deterministic))
+        gym_check_env(gym.make("DeepSea-v0", size=4, render_mode="ansi").unwrapped)
+
+
+def test_spaces() -> None:
+    env = DeepSea(size=7)
+    assert env.observation_space == gym.spaces.Box(0.0, 1.0, (7, 7), np.float32)
+    assert env.action_space == gym.spaces.Discrete(2)
+
+
+@pytest.mark.parametrize("size", [1, 5, 10, 20])
+def test_optimal_policy(size: int) -> None:
+    env = DeepSea(size=size)
+    rewards, observations, info = run_episode(env, right_action)
+    assert len(rewards) == size
+    # bsuite: each "right" costs 0.01 / N, +1 for "right" in the last column (= bottom-right cell)
+    expected = [-0.01 / size] * (size - 1) + [1.0 - 0.01 / size]
+    np.testing.assert_allclose(rewards, expected)
+    assert sum(rewards) == pytest.approx(0.99)
+    assert env.optimal_return == pytest.approx(0.99)
+    # The agent walks down the diagonal, one-hot observations, null observation at the end
+    for t, obs in enumerate(observations[:-1]):
+        assert obs.dtype == np.float32 and obs.sum() == 1.0 and obs[t, t] == 1.0
+    assert not observations[-1].any()
+    assert info["bad_episode"] == 0 and info["treasure"] == 1 and info["is_success"] is True
+
+
+@pytest.mark.parametrize("size", [1, 5, 10])
+def test_always_left(size: int) -> None:
+    env = DeepSea(size=size)
+    rewards, observations, info = run_episode(env, left_action)
+    assert len(rewards) == size
+    assert rewards == [0.0] * size
+    # Column stays 0 (left is clipped at the wall)
+    for t, obs in enumerate(observations[:-1]):
+        assert obs[t, 0] == 1.0
+    assert info["bad_episode"] == 1 and info["treasure"] == 0 and info["is_success"] is False
+
+
+def test_bad_episode_definition() -> None:
+    size = 6
+    env = DeepSea(size=size)
+    # Right 3 times, then left on the diagonal (row == column == 3): bad, no treasure, 3 move costs
+    actions = iter(["r", "r", "r", "l", "r", "r"])
+    rewards, _, info = run_episode(env, lambda e: right_action(e) if next(actions) == "r" else left_action(e))
+    assert info["bad_episode"] == 1 and info["treasure"] == 0
+    assert sum(rewards) == pytest.approx(-5 * 0.01 / size)
+    assert env.total_bad_episodes == 1
+
+    # Deterministic DeepSea: bad <=> treasure not reached; totals are cumulative over episodes
+    rng = np.random.default_rng(0)
+    env = DeepSea(size=3)
+    bad = treasures = 0
+    for _ in range(60):
+        _, _, info = run_episode(env, lambda e: int(rng.integers(2)))
+        assert info["bad_episode"] == 1 - info["treasure"]
+        bad += info["bad_episode"]
+        treasures += info["treasure"]
+        assert info["total_bad_episodes"] == bad == env.total_bad_episodes
+        assert info["denoised_return"] == treasures
+    assert 0 < treasures < 60
+
+
+def test_episode_length_random_policy() -> None:
+    rng = np.random.default_rng(1)
+    for size in (2, 8, 15):
+        env = DeepSea(size=size)
+        for _ in range(3):
+            rewards, _, _ = run_episode(env, lambda e: int(rng.integers(2)))
+            assert len(rewards) == size
+
+
+def test_mapping_seed() -> None:
+    size = 10
+    # Same construction as bsuite, default seed = bsuite's sweep seed (42)
+    expected = np.random.RandomState(BSUITE_MAPPING_SEED).binomial(1, 0.5, [size, size])
+    np.testing.assert_array_equal(DeepSea(size=size).action_mapping, expected)
+    np.testing.assert_array_equal(
+        DeepSea(size=size, mapping_seed=3).action_mapping, DeepSea(size, mapping_seed=3).action_mapping
+    )
+    assert not np.array_equal(DeepSea(size=size, mapping_seed=3).action_mapping, DeepSea(size, mapping_seed=4).action_mapping)
+    # The reset seed does not change the mapping
+    env = DeepSea(size=size, mapping_seed=3)
+    before = env.action_mapping.copy()
+    env.reset(seed=123)
+    env.reset(seed=7)
+    np.testing.assert_array_equal(env.action_mapping, before)
+    # Both actions appear, so "right" really depends on the cell
+    assert 0 < before.sum() < size * size
+    with pytest.warns(UserWarning, match="debug mode"):
+        debug_env = DeepSea(size=4, randomize_actions=False)
+    np.testing.assert_array_equal(debug_env.action_mapping, np.ones((4, 4)))
+
+
+def test_stochastic_version() -> None:
+    size = 5
+    env = DeepSea(size=size, deterministic=False)
+    assert env.optimal_return == pytest.approx((1 - 1 / size) ** (size - 1) - 0.01)
+    # Reproducible given the reset seed
+    first = [run_episode(env, right_action, seed=s)[0] for s in range(5)]
+    second = [run_episode(env, right_action, seed=s)[0] for s in range(5)]
+    assert first == second
+    # Always choosing "right": the move cost is paid every step, "right" sometimes fails (no bad episode though)
+    rng_env = DeepSea(size=size, deterministic=False)
+    rng_env.reset(seed=0)
+    infos = [run_episode(rng_env, right_action)[2] for _ in range(200)]
+    assert all(info["bad_episode"] == 0 for info in infos)
+    assert 0 < sum(info["treasure"] for info in infos) < 200
+
+
+def test_registration() -> None:
+    env = gym.make("DeepSea-v0", size=20)
+    assert env.observation_space.shape == (20, 20)
+    assert isinstance(env.unwrapped, DeepSea) and env.unwrapped.size == 20
+    env.reset(seed=0)
+    steps, terminated = 0, False
+    while not terminated:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert not truncated
+        steps += 1
+    assert steps == 20
+    assert gym.make("DeepSea-v0").observation_space.shape == (10, 10)
+    # Importing again does not try to register twice
+    importlib.reload(sb3_bdqn.envs)
+    assert "DeepSea-v0" in gym.registry
+
+
+def test_monitor_records_info(tmp_path) -> None:
+    env = Monitor(DeepSea(size=4), filename=str(tmp_path / "log"), info_keywords=("bad_episode", "treasure"))
+    deep_sea = env.unwrapped
+    assert isinstance(deep_sea, DeepSea)
+    for choose in (right_action, left_action, right_action):
+        env.reset()
+        done = False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(choose(deep_sea))
+            done = terminated or truncated
+    env.close()
+    with open(tmp_path / "log.monitor.csv") as file:
+        file.readline()  # JSON header
+        rows = list(csv.DictReader(file))
+    assert [int(row["bad_episode"]) for row in rows] == [0, 1, 0]
+    assert [int(row["treasure"]) for row in rows] == [1, 0, 1]
+    assert [int(row["l"]) for row in rows] == [4, 4, 4]
+
+
+def test_render_ansi() -> None:
+    env = DeepSea(size=3, render_mode="ansi")
+    env.reset()
+    assert env.render() == "A . .\n. . .\n. . T\n"
+    env.step(right_action(env))
+    assert env.render() == ". . .\n. A .\n. . T\n"
+    assert DeepSea(size=3).render() is None
+
+
+def test_bad_episode_fraction() -> None:
+    np.testing.assert_allclose(bad_episode_fraction([1, 1, 0, 0]), [1.0, 1.0, 2 / 3, 0.5])
+    np.testing.assert_allclose(bad_episode_fraction([False, True]), [0.0, 0.5])
+    np.testing.assert_allclose(bad_episode_fraction(np.array([0, 0, 1])), [0.0, 0.0, 1 / 3])
+    assert bad_episode_fraction([]).shape == (0,)
+
+
+def test_episodes_to_solve() -> None:
+    flags = [1] * 9 + [0, 0, 0]  # running fractions: 1, ..., 1, 0.9, 9/11, 0.75
+    # Strict inequality, 1-based episode numbers
+    assert episodes_to_solve(flags, threshold=0.9) == 11
+    assert episodes_to_solve(flags) == 12  # bsuite default threshold 0.8
+    assert episodes_to_solve(flags, threshold=0.7) is None
+    assert episodes_to_solve(flags, threshold=0.8, num_episodes=11) is None
+    assert episodes_to_solve([1] * 50) is None
+    assert episodes_to_solve([]) is None
+    assert episodes_to_solve([0, 1, 1, 1]) == 1  # first episode good -> fraction 0 < 0.8
+
+
+def test_deep_sea_score() -> None:
+    assert beats_dithering(1000, size=10)  # 1000 < 2**10 + 100
+    assert not beats_dithering(1124, size=10)
+    assert beats_dithering(1123, size=10)
+    assert not beats_dithering(None, size=10)
+    assert deep_sea_score({10: 50, 12: None, 14: 20_000, 16: 5}) == pytest.approx(0.5)
+    assert deep_sea_score({}) == 0.0
