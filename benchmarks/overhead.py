@@ -1,13 +1,13 @@
 """
 Overhead of BDQN over SB3's DQN, measured side by side in one run.
 
-1. Wall-clock per env step of BDQN vs DQN with the same torso, train_freq and gradient steps, in interleaved
+1. Wall-clock per env step of BDQN vs DQN (and DDQN) with the same torso, train_freq and gradient steps, in interleaved
    chunks of ``--chunk`` steps (the order alternates every round), on CartPole-v1 (MlpPolicy) and MinAtar
    Breakout (MinAtar CNN). BDQN's times include its amortised posterior updates.
 2. Posterior update time vs plain no-grad forward passes of the same torso over the same B replay transitions
    (Nature CNN on 84x84x4 frames, d = 512, |A| = 18).
 
-    python benchmarks/overhead.py                      # all of it (~6 min on 2 CPU cores)
+    python benchmarks/overhead.py                      # all of it (~8 min on 2 CPU cores)
     python benchmarks/overhead.py --skip-steps --posterior-batch-size 100000 --device cuda
 """
 
@@ -23,6 +23,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecTransposeImage
 
 from sb3_bdqn import BDQN
+from sb3_bdqn.ddqn import DDQN
 
 
 def make_env(env_id: str) -> gym.Env:
@@ -36,7 +37,7 @@ def make_env(env_id: str) -> gym.Env:
     return gym.make(env_id)
 
 
-def step_time_pair(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tuple[list[float], list[float]]:
+def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> dict[str, list[float]]:
     common = dict(
         buffer_size=50_000,
         learning_starts=1_000,
@@ -58,18 +59,25 @@ def step_time_pair(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -
         policy_kwargs={**policy_kwargs, "optimizer_class": th.optim.Adam},
         **common,
     )
-    dqn = DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **common)
-    times: dict[str, list[float]] = {"bdqn": [], "dqn": []}
-    models: dict[str, BaseAlgorithm] = {"bdqn": bdqn, "dqn": dqn}
+    # DQN at its final exploration rate throughout: a random action skips the forward pass, and the decay
+    # would otherwise restart with every timed learn() call. DDQN has BDQN's number of forward passes per
+    # gradient step (Eq. 9 needs the online torso at x' too), so BDQN / DDQN isolates the BLR machinery.
+    epsilon = dict(exploration_initial_eps=0.05, exploration_final_eps=0.05)
+    models: dict[str, BaseAlgorithm] = {
+        "bdqn": bdqn,
+        "dqn": DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
+        "ddqn": DDQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
+    }
+    times: dict[str, list[float]] = {name: [] for name in models}
     for model in models.values():
         model.learn(common["learning_starts"] + args.chunk)  # warm-up past learning_starts
+    names = list(models)
     for round_ in range(args.rounds):
-        order = ["bdqn", "dqn"] if round_ % 2 == 0 else ["dqn", "bdqn"]
-        for name in order:
+        for name in names[round_ % len(names) :] + names[: round_ % len(names)]:  # rotate the order
             start = time.perf_counter()
             models[name].learn(args.chunk, reset_num_timesteps=False)
             times[name].append((time.perf_counter() - start) / args.chunk)
-    return times["bdqn"], times["dqn"]
+    return times
 
 
 def timed(function: Callable[[], object], repeats: int) -> list[float]:
@@ -182,13 +190,17 @@ def main() -> None:
             "CartPole-v1": dict(net_arch=[64, 64]),
             "MinAtar/Breakout-v1": dict(features_extractor_class=MinAtarCNN, net_arch=[]),
         }
-        print(f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32")
+        print(
+            f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32, "
+            f"DQN epsilon 0.05, BDQN T_sample 100, T_bayes = B = 10k, {args.threads} torch threads"
+        )
         for env_id, policy_kwargs in cases.items():
-            bdqn, dqn = step_time_pair(env_id, policy_kwargs, args)
+            times = step_times(env_id, policy_kwargs, args)
+            bdqn, dqn, ddqn = (np.array(times[name]) for name in ("bdqn", "dqn", "ddqn"))
             print(
-                f"  {env_id:22s} DQN {1e3 * np.mean(dqn):.3f} ms/step, BDQN {1e3 * np.mean(bdqn):.3f} ms/step, "
-                f"ratio of totals {np.sum(bdqn) / np.sum(dqn):.3f}, "
-                f"per-round ratios {', '.join(f'{b / d:.3f}' for b, d in zip(bdqn, dqn, strict=True))}"
+                f"  {env_id:20s} ms/step DQN {1e3 * dqn.mean():.3f}, DDQN {1e3 * ddqn.mean():.3f}, "
+                f"BDQN {1e3 * bdqn.mean():.3f} | BDQN/DQN {bdqn.sum() / dqn.sum():.3f} "
+                f"(rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}) | BDQN/DDQN {bdqn.sum() / ddqn.sum():.3f}"
             )
     if not args.skip_posterior:
         posterior_update_timing(args)

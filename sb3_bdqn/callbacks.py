@@ -62,8 +62,6 @@ class ThompsonSamplingCallback(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
-        head = self.model.policy.blr_head
-        if head.n_thompson_actions > 0:
-            self.logger.record("rollout/thompson_disagreement", head.n_disagreements.item() / head.n_thompson_actions)
-            head.n_disagreements.zero_()
-            head.n_thompson_actions = 0
+        rate = self.model.policy.blr_head.pop_disagreement_rate()
+        if rate is not None:
+            self.logger.record("rollout/thompson_disagreement", rate)

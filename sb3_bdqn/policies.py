@@ -105,6 +105,7 @@ class BLRHead(nn.Module):
     posterior_mean: th.Tensor
     precision_cholesky: th.Tensor
     thompson_weights: th.Tensor
+    disagreement_every: int = 8
 
     def __init__(self, n_actions: int, features_dim: int) -> None:
         super().__init__()
@@ -113,9 +114,11 @@ class BLRHead(nn.Module):
         self.register_buffer("posterior_mean", th.zeros(n_actions, features_dim))
         self.register_buffer("precision_cholesky", blr.prior_cholesky(n_actions, features_dim, 1.0))
         self.register_buffer("thompson_weights", th.zeros(1, n_actions, features_dim))
-        # Counters of how often a Thompson action differs from the mean-greedy one (kept on device: no sync per step)
-        self.n_disagreements = th.zeros((), dtype=th.long)
-        self.n_thompson_actions = 0
+        # (Thompson, mean-greedy) action pairs, counted in bulk: no extra device sync per env step
+        self._n_calls = 0
+        self._action_pairs: list[th.Tensor] = []
+        self._n_disagreements = 0
+        self._n_thompson_actions = 0
 
     @property
     def target_weights(self) -> th.Tensor:
@@ -174,19 +177,41 @@ class BLRHead(nn.Module):
         return self.q_values(features, self.thompson_weights[0])
 
     def thompson_actions(self, features: th.Tensor) -> th.Tensor:
-        """Greedy actions under the Thompson draws; counts how often they differ from the mean-greedy ones."""
+        """
+        Greedy actions under the Thompson draws.
+
+        Every ``disagreement_every``-th call also computes the mean-greedy actions, to log how often they differ
+        (``rollout/thompson_disagreement``): an unbiased estimate that keeps the per-step cost at DQN's.
+        """
+        self._n_calls += 1
+        if self._n_calls % self.disagreement_every != 0:
+            return self.thompson_q_values(features).argmax(dim=1)
         if self.n_samples > 1 and features.shape[0] == self.n_samples:
             actions = self.thompson_q_values(features).argmax(dim=1)
-            mean_actions = self.q_values(features, self.posterior_mean).argmax(dim=1)
+            pairs = th.stack([actions, self.q_values(features, self.posterior_mean).argmax(dim=1)], dim=1)
         else:
-            # one matmul for both weight sets: this runs at every env step
             both = features @ th.cat([self.thompson_weights[0], self.posterior_mean]).T
-            actions, mean_actions = both.view(-1, 2, self.n_actions).argmax(dim=2).unbind(dim=1)
-        if self.n_disagreements.device != actions.device:
-            self.n_disagreements = self.n_disagreements.to(actions.device)
-        self.n_disagreements += (actions != mean_actions).sum()
-        self.n_thompson_actions += actions.numel()
-        return actions
+            pairs = both.view(-1, 2, self.n_actions).argmax(dim=2)
+        self._action_pairs.append(pairs)
+        if len(self._action_pairs) >= 1024:  # bound the memory when predict() is called outside learn()
+            self._fold_action_pairs()
+        return pairs[:, 0]
+
+    def _fold_action_pairs(self) -> None:
+        if self._action_pairs:
+            pairs = th.cat(self._action_pairs)
+            self._action_pairs = []
+            self._n_disagreements += int((pairs[:, 0] != pairs[:, 1]).sum())
+            self._n_thompson_actions += pairs.shape[0]
+
+    def pop_disagreement_rate(self) -> float | None:
+        """Fraction of Thompson actions that differed from the mean-greedy action since the last call."""
+        self._fold_action_pairs()
+        if self._n_thompson_actions == 0:
+            return None
+        rate = self._n_disagreements / self._n_thompson_actions
+        self._n_disagreements = self._n_thompson_actions = 0
+        return rate
 
     def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
         # The number of draws follows n_envs, which may differ between save and load: adopt the saved shape.

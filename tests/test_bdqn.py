@@ -51,12 +51,22 @@ def test_public_api():
     }
 
 
-def test_mlp_cartpole_learns_and_logs():
+def test_mlp_cartpole_runs_and_logs():
+    logged: dict[str, list[float]] = {}
+
+    class Spy(BaseCallback):
+        def _on_rollout_end(self) -> None:
+            for key, value in self.logger.name_to_value.items():
+                logged.setdefault(key, []).append(value)
+
+        def _on_step(self) -> bool:
+            return True
+
     model = small_model(seed=0)
-    model.learn(600)
-    logged = model.logger.name_to_value
-    for key in ("train/loss", "rollout/thompson_disagreement"):
-        assert key in logged
+    model.learn(600, callback=Spy())
+    assert "train/loss" in logged
+    rates = logged["rollout/thompson_disagreement"]
+    assert all(0.0 <= rate <= 1.0 for rate in rates)
     assert model.n_posterior_updates == 4
     assert model.n_posterior_failures == 0
 
@@ -174,8 +184,11 @@ def test_predict_semantics():
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], 0)
     np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 4)
     # no epsilon-greedy: stochastic predictions are a fixed function of the current draw
-    for _ in range(20):
+    head.pop_disagreement_rate()
+    for _ in range(24):
         np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 4)
+    assert head.pop_disagreement_rate() == 1.0  # every sampled Thompson action differed from the mean's
+    assert head.pop_disagreement_rate() is None
     # resampling from a posterior concentrated on the mean gives the mean's action
     head.precision_cholesky.copy_(head.precision_cholesky * 1e6)
     model.resample_weights()
@@ -366,3 +379,21 @@ def test_posterior_update_runs_after_the_target_update_of_its_step(tmp_path):
     assert loaded.posterior_update_pending
     loaded.learn(4, reset_num_timesteps=False)
     assert not loaded.posterior_update_pending and loaded.n_posterior_updates == 5
+
+
+def test_tensorboard_and_callbacks_see_posterior_logs(tmp_path):
+    seen_keys: set[str] = set()
+
+    class Spy(BaseCallback):
+        def _on_rollout_end(self) -> None:
+            seen_keys.update(self.logger.name_to_value)
+
+        def _on_step(self) -> bool:
+            return True
+
+    model = small_model(seed=0, tensorboard_log=str(tmp_path))
+    model.learn(400, callback=[Spy()], tb_log_name="run")
+    assert (tmp_path / "run_1").is_dir()
+    assert any(path.name.startswith("events.out.tfevents") for path in (tmp_path / "run_1").iterdir())
+    # the user's callback runs after BDQN's own, so it sees the posterior logs of the same rollout
+    assert {"posterior/n_updates", "posterior/update_time_s", "posterior/predictive_std"} <= seen_keys

@@ -1,0 +1,48 @@
+# Every target sets up .venv first: torch==2.13.0 (a CPU build on this machine) is installed before anything
+# that depends on torch, so pip never pulls a multi-GB CUDA build.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+SOURCES := sb3_bdqn tests benchmarks examples train.py enjoy.py record_video.py
+
+.PHONY: setup demo test test-all lint format check-codestyle type benchmark-overhead clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q torch==2.13.0
+	$(BIN)/python -m pip install -q -e ".[atari,minatar,zoo,benchmark,test]"
+	touch $@
+
+# The main job: train BDQN on CartPole-v1 with a progress bar, then print its evaluation.
+demo: setup
+	$(BIN)/python examples/compare_dqn.py --algos bdqn
+
+# The default test run (what CI runs): everything but the tests marked slow.
+test: setup
+	$(BIN)/python -m pytest -n 2 -m "not slow" --durations=10
+
+test-all: setup
+	$(BIN)/python -m pytest -n 2 --durations=10
+
+lint: setup
+	$(BIN)/ruff check $(SOURCES)
+
+format: setup
+	$(BIN)/ruff format $(SOURCES)
+	$(BIN)/ruff check --fix $(SOURCES)
+
+check-codestyle: setup
+	$(BIN)/ruff format --check $(SOURCES)
+	$(BIN)/ruff check $(SOURCES)
+
+type: setup
+	$(BIN)/mypy
+
+benchmark-overhead: setup
+	$(BIN)/python benchmarks/overhead.py
+
+clean:
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
