@@ -397,3 +397,26 @@ def test_tensorboard_and_callbacks_see_posterior_logs(tmp_path):
     assert any(path.name.startswith("events.out.tfevents") for path in (tmp_path / "run_1").iterdir())
     # the user's callback runs after BDQN's own, so it sees the posterior logs of the same rollout
     assert {"posterior/n_updates", "posterior/update_time_s", "posterior/predictive_std"} <= seen_keys
+
+
+def test_identity_env_is_solved():
+    """SB3's test_identity: the greedy (posterior-mean) policy must solve a 5-way identity task."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    model = BDQN(
+        "MlpPolicy",
+        IdentityEnv(5),
+        learning_starts=200,
+        learning_rate=3e-3,
+        buffer_size=5_000,
+        train_freq=1,
+        target_update_interval=100,
+        sample_interval=20,
+        posterior_update_interval=200,
+        posterior_batch_size=2_000,
+        policy_kwargs=dict(net_arch=[32], optimizer_class=th.optim.Adam),
+        seed=0,
+    )
+    model.learn(2_000)
+    mean_reward, _ = evaluate_policy(model, IdentityEnv(5), n_eval_episodes=20, warn=False)
+    assert mean_reward >= 90  # of 100
