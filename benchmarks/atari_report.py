@@ -47,8 +47,8 @@ def main() -> None:
         )
         curves[algo] = (np.cumsum(episodes["l"].to_numpy()), returns)
     print("\nEpisode returns so far (env steps: return)")
-    for algo, (steps, returns) in curves.items():
-        print(f"- {algo}: " + ", ".join(f"{s}: {r:.0f}" for s, r in zip(steps, returns, strict=True)))
+    for algo, (cumulative_steps, returns) in curves.items():
+        print(f"- {algo}: " + ", ".join(f"{s}: {r:.0f}" for s, r in zip(cumulative_steps, returns, strict=True)))
 
 
 if __name__ == "__main__":

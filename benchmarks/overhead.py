@@ -14,6 +14,7 @@ Overhead of BDQN over SB3's DQN, measured side by side in one run.
 import argparse
 import time
 from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -38,7 +39,7 @@ def make_env(env_id: str) -> gym.Env:
 
 
 def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> dict[str, list[float]]:
-    common = dict(
+    common: dict[str, Any] = dict(
         buffer_size=50_000,
         learning_starts=1_000,
         batch_size=32,
@@ -50,9 +51,7 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> di
         seed=0,
     )
     # The paper's ratios (T_sample = T_target / 10, T_bayes = B = 10 T_target) at T_target = 1000
-    bdqn = BDQN(
-        "MlpPolicy",
-        make_env(env_id),
+    bdqn_kwargs: dict[str, Any] = dict(
         sample_interval=100,
         posterior_update_interval=10_000,
         posterior_batch_size=10_000,
@@ -62,9 +61,10 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> di
     # DQN at its final exploration rate throughout: a random action skips the forward pass, and the decay
     # would otherwise restart with every timed learn() call. DDQN has BDQN's number of forward passes per
     # gradient step (Eq. 9 needs the online torso at x' too), so BDQN / DDQN isolates the BLR machinery.
-    epsilon = dict(exploration_initial_eps=0.05, exploration_final_eps=0.05)
+    epsilon: dict[str, Any] = dict(exploration_initial_eps=0.05, exploration_final_eps=0.05)
     models: dict[str, BaseAlgorithm] = {
-        "bdqn": bdqn,
+        "bdqn": BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs),
+        "bdqn_max": BDQN("MlpPolicy", make_env(env_id), double_q=False, **bdqn_kwargs),
         "dqn": DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
         "ddqn": DDQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
     }
@@ -180,27 +180,31 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--skip-steps", action="store_true")
     parser.add_argument("--skip-posterior", action="store_true")
+    parser.add_argument("--envs", nargs="+", default=["CartPole-v1", "MinAtar/Breakout-v1"])
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
     if not args.skip_steps:
         from sb3_bdqn.zoo_utils import MinAtarCNN
 
-        cases = {
+        cases: dict[str, dict[str, Any]] = {
             "CartPole-v1": dict(net_arch=[64, 64]),
             "MinAtar/Breakout-v1": dict(features_extractor_class=MinAtarCNN, net_arch=[]),
         }
         print(
             f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32, "
-            f"DQN epsilon 0.05, BDQN T_sample 100, T_bayes = B = 10k, {args.threads} torch threads"
+            f"DQN epsilon 0.05, BDQN T_sample 100, T_bayes = B = 10k, {args.threads} torch threads. "
+            "DDQN and BDQN (double_q=True, Eq. 9) need one more torso forward per gradient step than DQN."
         )
-        for env_id, policy_kwargs in cases.items():
+        for env_id in args.envs:
+            policy_kwargs = cases[env_id]
             times = step_times(env_id, policy_kwargs, args)
-            bdqn, dqn, ddqn = (np.array(times[name]) for name in ("bdqn", "dqn", "ddqn"))
+            bdqn, bdqn_max, dqn, ddqn = (np.array(times[name]) for name in ("bdqn", "bdqn_max", "dqn", "ddqn"))
             print(
                 f"  {env_id:20s} ms/step DQN {1e3 * dqn.mean():.3f}, DDQN {1e3 * ddqn.mean():.3f}, "
-                f"BDQN {1e3 * bdqn.mean():.3f} | BDQN/DQN {bdqn.sum() / dqn.sum():.3f} "
-                f"(rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}) | BDQN/DDQN {bdqn.sum() / ddqn.sum():.3f}"
+                f"BDQN {1e3 * bdqn.mean():.3f}, BDQN double_q=False {1e3 * bdqn_max.mean():.3f}\n"
+                f"  {'':20s} BDQN/DQN {bdqn.sum() / dqn.sum():.3f} (rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}), "
+                f"BDQN/DDQN {bdqn.sum() / ddqn.sum():.3f}, BDQN double_q=False / DQN {bdqn_max.sum() / dqn.sum():.3f}"
             )
     if not args.skip_posterior:
         posterior_update_timing(args)

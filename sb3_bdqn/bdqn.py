@@ -65,6 +65,10 @@ class BDQN(OffPolicyAlgorithm):
         Thompson draw (paper, Algorithm 1 line 14), or ``"mean"``, the posterior mean (authors' code).
     :param loss: ``"mse"``, the squared error of Algorithm 1 line 14 (paper and authors' code), or ``"huber"``,
         the smooth L1 loss of SB3's DQN.
+    :param double_q: regression targets (torso loss and posterior) with the double-DQN action
+        ``a_hat = argmax_a [W^T phi(x')]_a`` of Eq. 9 (paper), or, if False, with the plain max over
+        ``W_target^T phi_target(x')`` (authors' code for the posterior targets), which saves one forward pass
+        of the torso per gradient step.
     :param resample_on_episode_end: also redraw an environment's Thompson weights when its episode ends
         (not in the paper; one draw per episode is the classic form of posterior sampling).
     :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
@@ -117,6 +121,7 @@ class BDQN(OffPolicyAlgorithm):
         covariance_scale: float = 1.0,
         loss_weights: Literal["sample", "mean"] = "sample",
         loss: Literal["mse", "huber"] = "mse",
+        double_q: bool = True,
         resample_on_episode_end: bool = False,
         max_grad_norm: float | None = 10,
         stats_window_size: int = 100,
@@ -182,6 +187,7 @@ class BDQN(OffPolicyAlgorithm):
         self.covariance_scale = covariance_scale
         self.loss_weights = loss_weights
         self.loss = loss
+        self.double_q = double_q
         self.resample_on_episode_end = resample_on_episode_end
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs:
@@ -270,11 +276,15 @@ class BDQN(OffPolicyAlgorithm):
         target_is_online: bool = False,
     ) -> th.Tensor:
         """
-        ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9).
+        ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9),
+        or with the plain max over ``W_target^T phi_target(x')`` when ``double_q`` is off.
 
         :param target_is_online: the target torso equals the online one, so one forward pass serves both
         """
         head = self.policy.blr_head
+        if not self.double_q:
+            next_q_values = head.q_values(self.feature_net_target(next_observations), head.target_weights)
+            return rewards + (1 - dones) * discounts * next_q_values.max(dim=1, keepdim=True).values
         next_features = self.feature_net(next_observations)
         next_actions = head.q_values(next_features, head.thompson_weights[0]).argmax(dim=1, keepdim=True)
         if not target_is_online:

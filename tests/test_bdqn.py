@@ -420,3 +420,23 @@ def test_identity_env_is_solved():
     model.learn(2_000)
     mean_reward, _ = evaluate_policy(model, IdentityEnv(5), n_eval_episodes=20, warn=False)
     assert mean_reward >= 90  # of 100
+
+
+@pytest.mark.parametrize("double_q", [True, False])
+def test_regression_targets(double_q):
+    model = small_model(seed=0, double_q=double_q)
+    model.learn(200)
+    head = model.policy.blr_head
+    with th.no_grad():
+        for parameter in model.feature_net_target.parameters():  # make the target torso differ
+            parameter.add_(0.1 * th.randn_like(parameter))
+        batch = model.replay_buffer.sample(64)
+        target_q = model.feature_net_target(batch.next_observations) @ head.posterior_mean.T
+        if double_q:  # Eq. 9: a_hat from the online torso and the Thompson draw, value from the target
+            a_hat = (model.feature_net(batch.next_observations) @ head.thompson_weights[0].T).argmax(dim=1)
+            next_q = target_q.gather(1, a_hat[:, None])
+        else:
+            next_q = target_q.max(dim=1, keepdim=True).values
+        expected = batch.rewards + (1 - batch.dones) * model.gamma * next_q
+        actual = model._regression_targets(batch.next_observations, batch.rewards, batch.dones, model.gamma)
+    assert th.allclose(actual, expected)
