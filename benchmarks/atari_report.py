@@ -1,5 +1,5 @@
 """
-Summarise the runs of benchmarks/atari_gpu.sh: env steps/s, gradient steps/s and the episode returns so far.
+Summarise the runs of benchmarks/atari_gpu.sh: agent steps/s, gradient steps/s and the episode returns so far.
 
     python benchmarks/atari_report.py runs/atari_gpu
 """
@@ -21,20 +21,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path)
     args = parser.parse_args()
-    print("| algo | env steps | wall-clock (s) | env steps/s | gradient steps/s | episodes | last 10 returns (mean) |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| algo | agent steps | frames | wall-clock (s) | agent steps/s | gradient steps/s | episodes | "
+        "last 10 returns (mean) |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     curves = {}
     for log in sorted(args.results.glob("*.log")):
         algo = log.stem
         monitor_dirs = sorted((args.results / "logs" / algo).glob("*_*"))
-        if not monitor_dirs:
-            print(f"| {algo} | no run directory: see {log} |")
+        episodes = load_results(str(monitor_dirs[-1])) if monitor_dirs else None
+        if episodes is None or len(episodes) == 0:
+            print(f"| {algo} | no finished episode: see {log} | | | | | | |")
             continue
-        episodes = load_results(str(monitor_dirs[-1]))
         text = log.read_text()
+        # SB3's logger counts agent steps; the Monitor sits under AtariWrapper and counts emulator frames
+        steps, fps = last_logged(text, "total_timesteps"), last_logged(text, "fps")
         elapsed, updates = last_logged(text, "time_elapsed"), last_logged(text, "n_updates")
-        steps = int(episodes["l"].sum())
-        wall = float(episodes["t"].iloc[-1]) if len(episodes) else float("nan")
         # gradient steps/s over the logged window in which training ran
         if len(updates) >= 2:
             update_rate = (updates[-1] - updates[0]) / (elapsed[-1] - elapsed[-len(updates)])
@@ -42,11 +45,11 @@ def main() -> None:
             update_rate = float("nan")
         returns = episodes["r"].to_numpy()
         print(
-            f"| {algo} | {steps} | {wall:.0f} | {steps / wall:.0f} | {update_rate:.0f} | {len(returns)} | "
-            f"{np.mean(returns[-10:]) if len(returns) else float('nan'):.1f} |"
+            f"| {algo} | {int(steps[-1]) if steps else 'n/a'} | {int(episodes['l'].sum())} | {episodes['t'].iloc[-1]:.0f} | "
+            f"{fps[-1] if fps else float('nan'):.0f} | {update_rate:.0f} | {len(returns)} | {np.mean(returns[-10:]):.1f} |"
         )
         curves[algo] = (np.cumsum(episodes["l"].to_numpy()), returns)
-    print("\nEpisode returns so far (env steps: return)")
+    print("\nEpisode returns so far (emulator frames: return)")
     for algo, (cumulative_steps, returns) in curves.items():
         print(f"- {algo}: " + ", ".join(f"{s}: {r:.0f}" for s, r in zip(cumulative_steps, returns, strict=True)))
 
