@@ -38,6 +38,7 @@ BDQN_KWARGS = dict(
     prior_variance=0.001,
     noise_variance=1.0,
     loss="huber",
+    loss_weights="mean",
 )
 
 # rl-zoo3's DQN preset for CartPole-v1

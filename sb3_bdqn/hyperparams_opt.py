@@ -1,0 +1,113 @@
+"""Optuna sampler and converter for BDQN, in the format of ``rl_zoo3/hyperparams_opt.py`` (rl-zoo3 2.9).
+
+In the zoo a *sampler* ``(trial, n_actions, n_envs, additional_args) -> hyperparams`` draws the raw values with
+``trial.suggest_*`` and returns them already converted to constructor arguments; the *converter*
+``(trial.params) -> hyperparams`` does the same conversion from a stored trial (``--trial-id``).
+:func:`sb3_bdqn.zoo.register_algos` registers both in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
+Nothing here imports rl_zoo3 or optuna at import time.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import torch as th
+
+if TYPE_CHECKING:  # pragma: no cover
+    import optuna
+
+#: Same names and sizes as the zoo's off-policy converter (``convert_offpolicy_params``).
+#: For BDQN the last entry is the dimension ``d`` of the Bayesian linear regression.
+NET_ARCHS: dict[str, list[int]] = {
+    "tiny": [64],
+    "small": [64, 64],
+    "medium": [256, 256],
+    "big": [400, 300],
+}
+
+#: ``"paper"`` keeps BDQN's default optimiser (centered RMSProp of the paper); ``"adam"`` is SB3's usual default.
+OPTIMIZERS: dict[str, type[th.optim.Optimizer] | None] = {
+    "paper": None,
+    "adam": th.optim.Adam,
+}
+
+
+def convert_bdqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Convert raw Optuna values (``trial.params``) to BDQN constructor arguments.
+
+    :param sampled_params: the values drawn by :func:`sample_bdqn_params`
+    :return: keyword arguments for ``BDQN`` (``policy_kwargs`` as a dict)
+    """
+    params = dict(sampled_params)
+    hyperparams: dict[str, Any] = {}
+    hyperparams["gamma"] = 1.0 - params.pop("one_minus_gamma")
+    hyperparams["batch_size"] = 2 ** params.pop("batch_size_pow")
+    train_freq = params.pop("train_freq")
+    subsample_steps = params.pop("subsample_steps", 1)
+    hyperparams["train_freq"] = train_freq
+    hyperparams["gradient_steps"] = max(train_freq // subsample_steps, 1)
+
+    policy_kwargs: dict[str, Any] = {"net_arch": NET_ARCHS[params.pop("net_arch")]}
+    optimizer_class = OPTIMIZERS[params.pop("optimizer", "paper")]
+    if optimizer_class is not None:
+        policy_kwargs["optimizer_class"] = optimizer_class
+    hyperparams["policy_kwargs"] = policy_kwargs
+
+    # Everything else is a BDQN argument under its own name
+    # (learning_rate, target_update_interval, sample_interval, posterior_update_interval,
+    # posterior_batch_size, prior_variance, noise_variance, covariance_scale, ...)
+    hyperparams.update(params)
+    return hyperparams
+
+
+def sample_bdqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for BDQN hyperparameters: the BDQN-specific periods and variances plus learning rate,
+    batch size, network size and optimiser.
+
+    :param trial: Optuna trial
+    :param n_actions: unused (continuous-action noise in the zoo)
+    :param n_envs: number of environments
+    :param additional_args: zoo extras (HER flags), unused
+    :return: BDQN constructor arguments
+    """
+    one_minus_gamma = trial.suggest_float("one_minus_gamma", 0.0001, 0.03, log=True)
+    # 2**5 = 32 ... 2**8 = 256
+    batch_size_pow = trial.suggest_int("batch_size_pow", 5, 8)
+    learning_rate = trial.suggest_float("learning_rate", 1e-5, 5e-3, log=True)
+    optimizer = trial.suggest_categorical("optimizer", list(OPTIMIZERS))
+    train_freq = trial.suggest_int("train_freq", 1, 8)
+    subsample_steps = trial.suggest_int("subsample_steps", 1, min(train_freq, 4))
+    net_arch = trial.suggest_categorical("net_arch", list(NET_ARCHS))
+    # Periods (in environment steps)
+    target_update_interval = trial.suggest_int("target_update_interval", 10, 20_000, log=True)
+    sample_interval = trial.suggest_int("sample_interval", 10, 10_000, log=True)
+    posterior_update_interval = trial.suggest_int("posterior_update_interval", 500, 100_000, log=True)
+    posterior_batch_size = trial.suggest_int("posterior_batch_size", 500, 100_000, log=True)
+    # Bayesian linear regression
+    prior_variance = trial.suggest_float("prior_variance", 1e-4, 10.0, log=True)
+    noise_variance = trial.suggest_float("noise_variance", 1e-2, 10.0, log=True)
+    covariance_scale = trial.suggest_float("covariance_scale", 1e-3, 1.0, log=True)
+
+    trial.set_user_attr("gamma", 1 - one_minus_gamma)
+    trial.set_user_attr("batch_size", 2**batch_size_pow)
+
+    return convert_bdqn_params(
+        {
+            "one_minus_gamma": one_minus_gamma,
+            "batch_size_pow": batch_size_pow,
+            "learning_rate": learning_rate,
+            "optimizer": optimizer,
+            "train_freq": train_freq,
+            "subsample_steps": subsample_steps,
+            "net_arch": net_arch,
+            "target_update_interval": target_update_interval,
+            "sample_interval": sample_interval,
+            "posterior_update_interval": posterior_update_interval,
+            "posterior_batch_size": posterior_batch_size,
+            "prior_variance": prior_variance,
+            "noise_variance": noise_variance,
+            "covariance_scale": covariance_scale,
+        }
+    )

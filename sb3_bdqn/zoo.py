@@ -1,0 +1,361 @@
+"""rl-zoo3 integration: register ``bdqn`` / ``ddqn`` in the zoo and run the zoo's own train / enjoy / record_video.
+
+rl-zoo3 2.9 has no plugin hook for new algorithms, so this module patches its tables in place and then calls
+``rl_zoo3.train.train()`` (or ``rl_zoo3.enjoy.enjoy()`` ...) unchanged; every zoo flag keeps working.
+Patch points (all checked against rl_zoo3 2.9.2):
+
+* ``rl_zoo3.utils.ALGOS``: one dict object, imported *by name* into ``train``, ``exp_manager``, ``enjoy``,
+  ``record_video``: adding keys to it in place is seen everywhere (``--algo`` choices are built inside
+  ``train()`` / ``enjoy()``, after our registration).
+* ``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER`` (imported by name into
+  ``exp_manager``): same, for ``-optimize`` and ``--trial-id``.
+* Default hyperparameter file: ``ExperimentManager`` uses ``rl_zoo3/hyperparams/{algo}.yml`` when ``-conf`` is
+  absent. For the project's algorithms (and for ``dqn`` on the env ids that the project's ``dqn.yml`` covers,
+  e.g. MinAtar) :func:`train_main` inserts ``--conf-file <project yml>`` into the command line.
+* ``policy_kwargs`` strings are ``eval()``-ed in the globals of ``rl_zoo3.exp_manager`` (which has ``th``,
+  ``nn``, ``np``...): the ``sb3_bdqn`` package is added to those globals, so yml files can name
+  ``sb3_bdqn.zoo_utils.MinAtarCNN``.
+* ``enjoy()`` / ``record_video()`` keep a *local* list ``off_policy_algos`` (used to load off-policy agents with
+  ``buffer_size=1``), which cannot be patched; while they run, ``ALGOS[algo]`` for the project's algorithms is
+  replaced by :class:`_InferenceLoader`, whose ``load`` adds the same overrides (and the BDQN action mode).
+* Environments: MinAtar ids are registered (``minatar.gym.register_envs()``) and ``DeepSea-v0`` (``sb3_bdqn.envs``)
+  before the zoo checks ``--env`` against the gymnasium registry.
+
+``rl_zoo3`` is imported lazily: ``import sb3_bdqn`` never needs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+#: Algorithms the project adds to the zoo: name -> (module, class name).
+PROJECT_ALGOS: dict[str, tuple[str, str]] = {
+    "bdqn": ("sb3_bdqn", "BDQN"),
+    "ddqn": ("sb3_bdqn.ddqn", "DDQN"),
+}
+
+#: Zoo algorithms for which the project ships extra presets (env ids not in the project file fall back to the zoo's).
+PROJECT_EXTRA_PRESETS: tuple[str, ...] = ("dqn",)
+
+#: Off-policy algorithms as listed inside rl_zoo3's enjoy.py / record_video.py, plus ours.
+_ZOO_OFF_POLICY_ALGOS = ("qrdqn", "dqn", "ddpg", "sac", "her", "td3", "tqc")
+
+#: Values of ``--action-mode`` for :func:`enjoy_main` and what they map to in the zoo.
+ACTION_MODES = ("mean", "thompson")
+
+_REPO_HYPERPARAMS = Path(__file__).resolve().parent.parent / "hyperparams"
+
+
+def hyperparams_file(algo: str) -> Path | None:
+    """
+    Locate the project's hyperparameter file for ``algo``.
+
+    Looks in the installed package ``sb3_bdqn.hyperparams`` (the repo's ``hyperparams/`` folder, mapped by
+    pyproject) first, then in the repository's ``hyperparams/`` folder (source checkout without install).
+
+    :param algo: algorithm name (``bdqn``, ``ddqn``, ``dqn``)
+    :return: the path, or ``None`` when the project has no file for ``algo``
+    """
+    name = f"{algo}.yml"
+    try:
+        from importlib.resources import files
+
+        candidate = files("sb3_bdqn.hyperparams").joinpath(name)
+        if candidate.is_file():
+            return Path(str(candidate))
+    except (ModuleNotFoundError, TypeError, FileNotFoundError):
+        pass
+    fallback = _REPO_HYPERPARAMS / name
+    return fallback if fallback.is_file() else None
+
+
+def _yml_sections(path: Path) -> set[str]:
+    with open(path) as file:
+        content = yaml.safe_load(file) or {}
+    return set(content)
+
+
+def _import_algo(algo: str) -> type:
+    module_name, class_name = PROJECT_ALGOS[algo]
+    return getattr(importlib.import_module(module_name), class_name)
+
+
+def register_algos(strict: bool = False) -> list[str]:
+    """
+    Register the project's algorithms (and their Optuna sampler / converter) in rl-zoo3. Idempotent.
+
+    :param strict: raise when an algorithm cannot be imported (default: warn and skip it, so that the zoo's
+        own algorithms keep working through the same entry point)
+    :return: the names registered
+    """
+    import rl_zoo3.exp_manager
+    import rl_zoo3.hyperparams_opt as zoo_opt
+    import rl_zoo3.utils
+
+    import sb3_bdqn
+    import sb3_bdqn.zoo_utils  # makes `sb3_bdqn.zoo_utils` resolvable in the yml eval namespace
+
+    from .hyperparams_opt import convert_bdqn_params, sample_bdqn_params
+
+    samplers: dict[str, tuple[Callable[..., dict[str, Any]], Callable[..., dict[str, Any]]]] = {
+        "bdqn": (sample_bdqn_params, convert_bdqn_params),
+        # DDQN has exactly DQN's hyperparameters
+        "ddqn": (zoo_opt.sample_dqn_params, zoo_opt.convert_offpolicy_params),
+    }
+    registered = []
+    for algo in PROJECT_ALGOS:
+        try:
+            algo_class = _import_algo(algo)
+        except Exception as error:
+            if strict:
+                raise
+            print(f"sb3_bdqn.zoo: cannot register {algo!r} ({type(error).__name__}: {error})", file=sys.stderr)
+            continue
+        rl_zoo3.utils.ALGOS[algo] = algo_class
+        sampler, converter = samplers[algo]
+        zoo_opt.HYPERPARAMS_SAMPLER[algo] = sampler
+        zoo_opt.HYPERPARAMS_CONVERTER[algo] = converter
+        registered.append(algo)
+    # `policy_kwargs` / `replay_buffer_kwargs` strings are eval()-ed in exp_manager's globals
+    vars(rl_zoo3.exp_manager).setdefault("sb3_bdqn", sb3_bdqn)
+    return registered
+
+
+def register_envs(env_id: str | None = None) -> None:
+    """
+    Register the environments the project's presets use, when ``env_id`` needs them and they are missing.
+
+    :param env_id: the ``--env`` value (``None``: register everything available)
+    """
+    import gymnasium as gym
+
+    registry = gym.envs.registry
+    if env_id is not None and env_id in registry:
+        return
+    if env_id is None or env_id.startswith("MinAtar/"):
+        try:
+            from minatar.gym import register_envs as register_minatar
+        except ImportError:
+            pass
+        else:
+            if not any(name.startswith("MinAtar/") for name in registry):
+                register_minatar()
+    if env_id is None or "DeepSea" in env_id:
+        try:
+            importlib.import_module("sb3_bdqn.envs")
+        except ImportError:
+            pass
+
+
+def _peek_args(argv: Sequence[str]) -> argparse.Namespace:
+    """Read ``--algo``, ``--env`` and ``-conf`` the way the zoo's parser will (prefixes allowed)."""
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="ppo")
+    parser.add_argument("--env", default="CartPole-v1")
+    parser.add_argument("-conf", "--conf-file", default=None)
+    known, _ = parser.parse_known_args(list(argv))
+    return known
+
+
+def default_conf_file(algo: str, env_id: str) -> Path | None:
+    """
+    The project file the zoo should read for ``algo`` on ``env_id`` when no ``-conf`` is given.
+
+    :param algo: ``--algo``
+    :param env_id: ``--env``
+    :return: the project's yml, or ``None`` to let the zoo use its own ``hyperparams/{algo}.yml``
+    """
+    path = hyperparams_file(algo)
+    if path is None:
+        return None
+    if algo in PROJECT_ALGOS:
+        return path
+    if algo in PROJECT_EXTRA_PRESETS and env_id in _yml_sections(path):
+        return path
+    return None
+
+
+def _with_default_conf(argv: Sequence[str]) -> list[str]:
+    argv = list(argv)
+    if any(a in ("-h", "--help") for a in argv):
+        return argv
+    peek = _peek_args(argv)
+    if peek.conf_file is None:
+        conf = default_conf_file(peek.algo, peek.env)
+        if conf is not None:
+            argv += ["--conf-file", str(conf)]
+    return argv
+
+
+def _run_zoo_main(main: Callable[[], None], argv: Sequence[str], prog: str) -> None:
+    old_argv = sys.argv
+    sys.argv = [prog, *argv]
+    try:
+        main()
+    finally:
+        sys.argv = old_argv
+
+
+def train_main(argv: Sequence[str] | None = None) -> None:
+    """
+    ``sb3-bdqn-train`` / ``python train.py``: rl-zoo3's ``train.py`` with ``bdqn`` and ``ddqn`` registered.
+
+    :param argv: command-line arguments (default: ``sys.argv[1:]``), exactly the zoo's flags
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    register_algos()
+    # Importing rl_zoo3.train registers the zoo's own envs (ALE, NoVel, ...)
+    import rl_zoo3.train
+
+    register_envs(_peek_args(argv).env)
+    _run_zoo_main(rl_zoo3.train.train, _with_default_conf(argv), "train.py")
+
+
+class _InferenceLoader:
+    """
+    Stands in for ``ALGOS[algo]`` while the zoo's ``enjoy()`` / ``record_video()`` run.
+
+    Those functions load off-policy agents with ``buffer_size=1`` (and ``optimize_memory_usage=False``) only for
+    the algorithms of a list local to the function, which the project's algorithms are not in; without the
+    override a BDQN Atari agent would allocate its 1M-transition buffer just to play.
+    With ``thompson_resample`` the loaded model draws a new Thompson sample at each episode start.
+    """
+
+    def __init__(self, algo_class: Any, thompson_resample: bool = False) -> None:
+        self.algo_class = algo_class
+        self.thompson_resample = thompson_resample
+        self.__name__ = algo_class.__name__
+
+    def load(self, path: Any, *args: Any, **kwargs: Any) -> Any:
+        kwargs.setdefault("buffer_size", 1)
+        kwargs["optimize_memory_usage"] = False
+        model = self.algo_class.load(path, *args, **kwargs)
+        if self.thompson_resample:
+            _resample_on_episode_start(model)
+        return model
+
+
+def _find_resample(model: Any) -> Callable[[], Any] | None:
+    # BDQN.resample_weights() redraws W ~ N(W_target, covariance_scale * Cov) for every environment
+    method = getattr(model, "resample_weights", None)
+    return method if callable(method) else None
+
+
+def _resample_on_episode_start(model: Any) -> None:
+    resample = _find_resample(model)
+    if resample is None:
+        print("sb3_bdqn.zoo: this model has no resampling method; the loaded Thompson sample is kept", file=sys.stderr)
+        return
+    predict = model.predict
+
+    def predict_with_resample(observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
+        if not deterministic and episode_start is not None and bool(episode_start[0]):
+            resample()
+        return predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+    model.predict = predict_with_resample
+
+
+def _ensure_hub_loader_importable() -> None:
+    """
+    ``rl_zoo3.enjoy`` imports ``rl_zoo3.load_from_hub`` (for the Hugging Face download of ``rl-trained-agents``),
+    which needs ``requests``. When ``requests`` is missing, install a stand-in module whose ``download_from_hub``
+    raises, so that local agents can still be played.
+    """
+    try:
+        import rl_zoo3.load_from_hub  # noqa: F401
+    except ImportError as error:
+        import types
+
+        stub = types.ModuleType("rl_zoo3.load_from_hub")
+        message = f"downloading agents from the Hugging Face hub needs `pip install requests` ({error})"
+
+        def download_from_hub(*args: Any, **kwargs: Any) -> None:
+            raise ImportError(message)
+
+        stub.download_from_hub = download_from_hub  # type: ignore[attr-defined]
+        sys.modules["rl_zoo3.load_from_hub"] = stub
+
+
+def _enjoy_like_main(main_module: str, argv: Sequence[str] | None, prog: str) -> None:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument(
+        "--action-mode",
+        choices=ACTION_MODES,
+        default=None,
+        help="BDQN actions: 'mean' = greedy on the posterior mean (deterministic), "
+        "'thompson' = greedy on a Thompson sample of the weights, redrawn at each episode start (stochastic). "
+        "Default: the zoo's rule (deterministic, except stochastic on Atari / MiniGrid).",
+    )
+    parser.add_argument("--algo", default="ppo")
+    parser.add_argument("--env", default="CartPole-v1")
+    known, rest = parser.parse_known_args(list(sys.argv[1:] if argv is None else argv))
+    zoo_argv = [*rest, "--algo", known.algo, "--env", known.env]
+    if known.action_mode == "mean":
+        zoo_argv.append("--deterministic")
+    elif known.action_mode == "thompson":
+        zoo_argv.append("--stochastic")
+    if any(a in ("-h", "--help") for a in rest):
+        print(
+            "sb3_bdqn: extra flag --action-mode {mean,thompson} (BDQN: posterior mean or Thompson sample); "
+            "the zoo's flags follow.\n"
+        )
+
+    register_algos()
+    import rl_zoo3.utils
+
+    _ensure_hub_loader_importable()
+    if main_module == "rl_zoo3.enjoy":
+        import rl_zoo3.enjoy
+
+        main: Callable[[], None] = rl_zoo3.enjoy.enjoy
+    else:
+        # rl_zoo3/record_video.py is a script (all of it under `if __name__ == "__main__"`): run it as __main__
+        import runpy
+
+        def main() -> None:
+            runpy.run_module(main_module, run_name="__main__")
+
+    register_envs(known.env)
+    saved = dict(rl_zoo3.utils.ALGOS)
+    if known.algo in PROJECT_ALGOS and known.algo in rl_zoo3.utils.ALGOS:
+        algo_class = rl_zoo3.utils.ALGOS[known.algo]
+        loader = _InferenceLoader(algo_class, thompson_resample=known.action_mode == "thompson")
+        rl_zoo3.utils.ALGOS[known.algo] = loader  # type: ignore[assignment]
+        if known.algo == "bdqn":
+            mode = known.action_mode or "zoo default (mean; Thompson on Atari/MiniGrid)"
+            print(f"BDQN action mode: {mode}")
+    try:
+        _run_zoo_main(main, zoo_argv, prog)
+    finally:
+        rl_zoo3.utils.ALGOS.clear()
+        rl_zoo3.utils.ALGOS.update(saved)
+
+
+def enjoy_main(argv: Sequence[str] | None = None) -> None:
+    """
+    ``sb3-bdqn-enjoy`` / ``python enjoy.py``: rl-zoo3's ``enjoy.py`` for the project's algorithms (and the zoo's).
+
+    Extra flag ``--action-mode {mean,thompson}``: posterior-mean (greedy, deterministic) or Thompson
+    (greedy on a posterior sample, redrawn each episode) actions.
+
+    :param argv: command-line arguments (default: ``sys.argv[1:]``)
+    """
+    _enjoy_like_main("rl_zoo3.enjoy", argv, "enjoy.py")
+
+
+def record_video_main(argv: Sequence[str] | None = None) -> None:
+    """
+    ``python record_video.py``: rl-zoo3's ``record_video.py`` with the project's algorithms (same extra flag
+    ``--action-mode`` as :func:`enjoy_main`).
+
+    :param argv: command-line arguments (default: ``sys.argv[1:]``)
+    """
+    _enjoy_like_main("rl_zoo3.record_video", argv, "record_video.py")
