@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 SOURCES := sb3_bdqn tests benchmarks examples train.py enjoy.py record_video.py
 
-.PHONY: setup demo test test-all lint format check-codestyle type benchmark-overhead clean
+.PHONY: setup demo test lint format check-codestyle type benchmark-overhead clean
 
 setup: $(VENV)/.installed
 
@@ -20,12 +20,9 @@ $(VENV)/.installed: pyproject.toml
 demo: setup
 	$(BIN)/python examples/compare_dqn.py --algos bdqn
 
-# The default test run (what CI runs): everything but the tests marked slow.
+# The default test run (what CI runs).
 test: setup
-	$(BIN)/python -m pytest -n 2 -m "not slow" --durations=10
-
-test-all: setup
-	$(BIN)/python -m pytest -n 2 --durations=10
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -n 2 --durations=10
 
 lint: setup
 	$(BIN)/ruff check $(SOURCES)
