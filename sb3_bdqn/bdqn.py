@@ -200,7 +200,7 @@ class BDQN(OffPolicyAlgorithm):
 
         if "optimizer_class" not in self.policy_kwargs:
             self.policy_kwargs["optimizer_class"] = th.optim.RMSprop
-            self.policy_kwargs["optimizer_kwargs"] = dict(alpha=0.95, momentum=0.95, eps=0.01, centered=True)
+            self.policy_kwargs.setdefault("optimizer_kwargs", dict(alpha=0.95, momentum=0.95, eps=0.01, centered=True))
 
         if _init_setup_model:
             self._setup_model()
@@ -237,8 +237,7 @@ class BDQN(OffPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         head = self.policy.blr_head
-        sampled_weights = head.thompson_weights[0]
-        prediction_weights = sampled_weights if self.loss_weights == "sample" else head.posterior_mean
+        prediction_weights = head.thompson_weights[0] if self.loss_weights == "sample" else head.posterior_mean
 
         losses = []
         for _ in range(gradient_steps):

@@ -440,3 +440,9 @@ def test_regression_targets(double_q):
         expected = batch.rewards + (1 - batch.dones) * model.gamma * next_q
         actual = model._regression_targets(batch.next_observations, batch.rewards, batch.dones, model.gamma)
     assert th.allclose(actual, expected)
+
+
+def test_user_optimizer_kwargs_are_kept():
+    model = BDQN("MlpPolicy", "CartPole-v1", policy_kwargs=dict(optimizer_kwargs=dict(alpha=0.9)))
+    assert isinstance(model.policy.optimizer, th.optim.RMSprop)
+    assert model.policy.optimizer.defaults["alpha"] == 0.9
