@@ -132,7 +132,10 @@ MinAtar/Breakout-v1: &minatar-bdqn
   sample_interval: 100
   posterior_update_interval: 10000
   posterior_batch_size: 10000
-  prior_variance: 0.001
+  # Not the paper's 0.001: with d = 128 small ReLU features and B = 10k, the prior held 83-92% of the
+  # precision trace (posterior/prior_share), the means were shrunk to ~0 and the most-taken action won
+  # (Breakout: no-op 100% of greedy steps, eval 0.4 at 1e5). Prior 1: 3.4 at 1e5, 7.3 at 5e5 (docs/results.md).
+  prior_variance: 1.0
   noise_variance: 1.0
   loss: huber
   loss_weights: mean  # as CartPole-v1

@@ -346,6 +346,7 @@ class BDQN(OffPolicyAlgorithm):
         self._record("posterior/update_time_s", time.perf_counter() - start_time)
         self._record("posterior/batch_size", n_transitions)
         self._record("posterior/predictive_std", std)
+        self._record("posterior/prior_share", blr.prior_share(stats, self.prior_variance, self.noise_variance).max().item())
 
     def resample_weights(self, indices: list[int] | None = None) -> None:
         """

@@ -128,6 +128,24 @@ def posterior(
     return mean, chol
 
 
+def prior_share(stats: BLRStatistics, prior_variance: float, noise_variance: float) -> th.Tensor:
+    """
+    Share of the prior in each action's posterior precision, ``tr(I / s^2) / tr(Xi_a^-1)``.
+
+    Near 1 the data barely move the posterior: the mean is shrunk towards 0, most for the actions
+    with the fewest samples, so greedy and Thompson choices favour the most-taken action whenever
+    values are positive. A diagnostic for ``prior_variance`` being too small for the feature scale.
+
+    :param stats: Accumulated statistics
+    :param prior_variance: Prior variance s^2 of each weight
+    :param noise_variance: Noise variance s_eps^2 of the targets
+    :return: Shares in (0, 1], float64, shape (|A|,)
+    """
+    prior_trace = stats.features_dim / prior_variance
+    data_trace = stats.gram.diagonal(dim1=-2, dim2=-1).sum(dim=-1) / noise_variance
+    return prior_trace / (prior_trace + data_trace)
+
+
 def prior_cholesky(n_actions: int, features_dim: int, prior_variance: float, device: th.device | str = "cpu") -> th.Tensor:
     """Cholesky factor of the prior precision ``I / s^2`` for every action, shape (|A|, d, d)."""
     eye = th.eye(features_dim, dtype=th.float64, device=device)

@@ -225,6 +225,11 @@ def test_posterior_update_follows_equation_5_and_9():
     assert head.target_weights is head.posterior_mean
     assert model.logger.name_to_value["posterior/batch_size"] == 120
     assert model.logger.name_to_value["posterior/predictive_std"] > 0
+    prior_trace = 16 / model.prior_variance
+    expected_share = max(
+        prior_trace / (prior_trace + np.square(phi[actions == a]).sum() / model.noise_variance) for a in range(2)
+    )
+    np.testing.assert_allclose(model.logger.name_to_value["posterior/prior_share"], expected_share, rtol=1e-5)
 
 
 def test_gradient_reaches_torso_only():

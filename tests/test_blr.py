@@ -179,3 +179,20 @@ def test_paper_scale_fits_in_memory_and_time():
     assert int(stats.counts.sum()) == n
     assert mean.shape == (n_actions, dim) and chol.shape == (n_actions, dim, dim)
     assert th.isfinite(mean).all() and th.isfinite(chol).all()
+
+
+def test_prior_share_matches_closed_form():
+    features, actions, targets = make_data(n=300, dim=4, scale=2.0)
+    prior_variance, noise_variance = 0.01, 0.5
+    stats, _, _ = fit(features, actions, targets, 3, prior_variance, noise_variance)
+    features32 = features.astype(np.float32).astype(np.float64)
+    expected = []
+    for action in range(3):
+        phi = features32[actions == action]
+        data_trace = np.trace(phi.T @ phi) / noise_variance
+        expected.append(4 / prior_variance / (4 / prior_variance + data_trace))
+    share = blr.prior_share(stats, prior_variance, noise_variance)
+    np.testing.assert_allclose(share.numpy(), expected, rtol=1e-10)
+    # without data the prior is all there is; more data means a smaller share
+    assert blr.prior_share(blr.BLRStatistics(3, 4), prior_variance, noise_variance).tolist() == [1.0, 1.0, 1.0]
+    assert (blr.prior_share(stats, 1.0, noise_variance) < share).all()
