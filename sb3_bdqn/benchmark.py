@@ -265,6 +265,19 @@ def run_metrics(run: RunSpec) -> dict[str, Any]:
     return row
 
 
+def finished_row(run: RunSpec, status: str = "done") -> dict[str, Any]:
+    """
+    :param run: a finished run
+    :param status: the ``status`` column
+    :return: its row of ``results.csv``, with the wall clock recorded in its marker
+    """
+    return {
+        **run_metrics(run),
+        "wall_clock_s": json.loads((run.run_dir / MARKER).read_text())["wall_clock_s"],
+        "status": status,
+    }
+
+
 def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str, Any]:
     """
     Train one run (unless it is finished) and return its row.
@@ -277,11 +290,8 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
     :param zoo_args: extra zoo flags
     :return: the row of ``results.csv``
     """
-    marker = run.run_dir / MARKER
     if run.finished:
-        row = run_metrics(run)
-        row.update(wall_clock_s=json.loads(marker.read_text())["wall_clock_s"], status="done (skipped)")
-        return row
+        return finished_row(run, status="done (skipped)")
     if run.run_dir.exists():
         shutil.rmtree(run.run_dir)
     run.run_dir.mkdir(parents=True)
@@ -298,7 +308,7 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
     if result.returncode != 0:
         row["status"] = f"failed (exit {result.returncode}, see {run.run_dir / 'train.log'})"
         return row
-    marker.write_text(json.dumps(dict(wall_clock_s=wall_clock, command=command), indent=2))
+    (run.run_dir / MARKER).write_text(json.dumps(dict(wall_clock_s=wall_clock, command=command), indent=2))
     row["status"] = "done"
     return row
 
@@ -398,9 +408,9 @@ def plot_env(env: EnvSpec, runs: Sequence[RunSpec], path: Path, points: int = 10
         if deep_sea:
             fractions = []
             for run in algo_runs:
-                monitor = dict(monitors[id(run)])
-                monitor["bad_fraction"] = bad_episode_fraction(monitor.get("bad_episode", np.ones(len(monitor["r"]))))
-                fractions.append(_value_at(monitor["steps"], monitor["bad_fraction"], grid))
+                monitor = monitors[id(run)]
+                fraction = bad_episode_fraction(monitor.get("bad_episode", np.ones(len(monitor["r"]))))
+                fractions.append(_value_at(monitor["steps"], fraction, grid))
             panels.append((grid, np.stack(fractions)))
         for axis, (x, curves) in zip(axes, panels, strict=False):
             if x.size == 0:
@@ -448,9 +458,16 @@ def iqm_with_ci(scores: dict[str, np.ndarray], reps: int) -> dict[str, tuple[flo
     def aggregate(matrix: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(matrix)])
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        points, intervals = rly.get_interval_estimates(scores, aggregate, reps=reps, random_state=np.random.RandomState(0))
+    # rliable's StratifiedBootstrap draws its resampling indices from NumPy's global RNG (np.random.choice) and
+    # ignores random_state: seed the global RNG for the call and restore it afterwards.
+    global_state = np.random.get_state()
+    np.random.seed(0)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            points, intervals = rly.get_interval_estimates(scores, aggregate, reps=reps, random_state=np.random.RandomState(0))
+    finally:
+        np.random.set_state(global_state)
     return {algo: (float(points[algo][0]), float(intervals[algo][0, 0]), float(intervals[algo][1, 0])) for algo in scores}
 
 
@@ -649,37 +666,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs = plan(args)
     envs = list(dict.fromkeys(run.env for run in runs))
 
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]]
     if args.analyze_only:
-        rows = [{**run_metrics(run), "status": "done"} for run in runs if run.finished]
-        for row, run in zip(rows, [run for run in runs if run.finished], strict=True):
-            row["wall_clock_s"] = json.loads((run.run_dir / MARKER).read_text())["wall_clock_s"]
+        rows = [finished_row(run) for run in runs if run.finished]
     else:
         n_skip = sum(run.finished for run in runs)
         with tqdm(total=len(runs), desc=f"sweep ({n_skip} finished before)", unit="run") as progress:
             with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-                futures = {pool.submit(execute, run, args.num_threads, zoo_args): run for run in runs}
+                futures = {pool.submit(execute, run, args.num_threads, zoo_args): index for index, run in enumerate(runs)}
+                finished: dict[int, dict[str, Any]] = {}
                 for future in as_completed(futures):
-                    run = futures[future]
-                    row = future.result()
-                    rows.append(row)
+                    run, row = runs[futures[future]], future.result()
+                    finished[futures[future]] = row
                     progress.set_postfix_str(f"{run.algo} {run.env.label} seed {run.seed}: {row['status'][:20]}")
                     progress.update()
-        order = {id(run): index for index, run in enumerate(runs)}
-        by_key = {(run.algo, run.env.label, run.seed): order[id(run)] for run in runs}
-        rows.sort(key=lambda row: by_key[(row["algo"], row["env"], row["seed"])])
+        rows = [finished[index] for index in range(len(runs))]  # in plan order
 
     write_csv(rows, args.out / "results.csv")
     done = {(row["algo"], row["env"], row["seed"]) for row in rows if str(row.get("status", "")).startswith("done")}
+    n_plots = 0
     for env in envs:
         env_runs = [run for run in runs if run.env == env and (run.algo, env.label, run.seed) in done]
         if env_runs:
             plot_env(env, env_runs, args.out / f"curves_{env.tag}.png", args.curve_points, args.bootstrap_reps)
+            n_plots += 1
     write_summary(rows, envs, args.out / "summary.md", args.bootstrap_reps)
     failed = [row for row in rows if not str(row.get("status", "")).startswith("done")]
     for row in failed:
         print(f"{row['algo']} {row['env']} seed {row['seed']}: {row['status']}", file=sys.stderr)
-    print(f"wrote {args.out / 'results.csv'}, {args.out / 'summary.md'} and {len(envs)} curve PNG(s)")
+    print(f"wrote {args.out / 'results.csv'}, {args.out / 'summary.md'} and {n_plots} curve PNG(s)")
     return 1 if failed else 0
 
 

@@ -75,39 +75,22 @@ def sample_bdqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additio
     one_minus_gamma = trial.suggest_float("one_minus_gamma", 0.0001, 0.03, log=True)
     # 2**5 = 32 ... 2**8 = 256
     batch_size_pow = trial.suggest_int("batch_size_pow", 5, 8)
-    learning_rate = trial.suggest_float("learning_rate", 1e-5, 5e-3, log=True)
-    optimizer = trial.suggest_categorical("optimizer", list(OPTIMIZERS))
+    trial.suggest_float("learning_rate", 1e-5, 5e-3, log=True)
+    trial.suggest_categorical("optimizer", list(OPTIMIZERS))
     train_freq = trial.suggest_int("train_freq", 1, 8)
-    subsample_steps = trial.suggest_int("subsample_steps", 1, min(train_freq, 4))
-    net_arch = trial.suggest_categorical("net_arch", list(NET_ARCHS))
+    trial.suggest_int("subsample_steps", 1, min(train_freq, 4))
+    trial.suggest_categorical("net_arch", list(NET_ARCHS))
     # Periods (in environment steps)
-    target_update_interval = trial.suggest_int("target_update_interval", 10, 20_000, log=True)
-    sample_interval = trial.suggest_int("sample_interval", 10, 10_000, log=True)
-    posterior_update_interval = trial.suggest_int("posterior_update_interval", 500, 100_000, log=True)
-    posterior_batch_size = trial.suggest_int("posterior_batch_size", 500, 100_000, log=True)
+    trial.suggest_int("target_update_interval", 10, 20_000, log=True)
+    trial.suggest_int("sample_interval", 10, 10_000, log=True)
+    trial.suggest_int("posterior_update_interval", 500, 100_000, log=True)
+    trial.suggest_int("posterior_batch_size", 500, 100_000, log=True)
     # Bayesian linear regression
-    prior_variance = trial.suggest_float("prior_variance", 1e-4, 10.0, log=True)
-    noise_variance = trial.suggest_float("noise_variance", 1e-2, 10.0, log=True)
-    covariance_scale = trial.suggest_float("covariance_scale", 1e-3, 1.0, log=True)
+    trial.suggest_float("prior_variance", 1e-4, 10.0, log=True)
+    trial.suggest_float("noise_variance", 1e-2, 10.0, log=True)
+    trial.suggest_float("covariance_scale", 1e-3, 1.0, log=True)
 
     trial.set_user_attr("gamma", 1 - one_minus_gamma)
     trial.set_user_attr("batch_size", 2**batch_size_pow)
-
-    return convert_bdqn_params(
-        {
-            "one_minus_gamma": one_minus_gamma,
-            "batch_size_pow": batch_size_pow,
-            "learning_rate": learning_rate,
-            "optimizer": optimizer,
-            "train_freq": train_freq,
-            "subsample_steps": subsample_steps,
-            "net_arch": net_arch,
-            "target_update_interval": target_update_interval,
-            "sample_interval": sample_interval,
-            "posterior_update_interval": posterior_update_interval,
-            "posterior_batch_size": posterior_batch_size,
-            "prior_variance": prior_variance,
-            "noise_variance": noise_variance,
-            "covariance_scale": covariance_scale,
-        }
-    )
+    # the same conversion as for a stored trial (--trial-id)
+    return convert_bdqn_params(trial.params)

@@ -44,9 +44,6 @@ PROJECT_ALGOS: dict[str, tuple[str, str]] = {
 #: Zoo algorithms for which the project ships extra presets (env ids not in the project file fall back to the zoo's).
 PROJECT_EXTRA_PRESETS: tuple[str, ...] = ("dqn",)
 
-#: Off-policy algorithms as listed inside rl_zoo3's enjoy.py / record_video.py, plus ours.
-_ZOO_OFF_POLICY_ALGOS = ("qrdqn", "dqn", "ddpg", "sac", "her", "td3", "tqc")
-
 #: Values of ``--action-mode`` for :func:`enjoy_main` and what they map to in the zoo.
 ACTION_MODES = ("mean", "thompson")
 
@@ -242,15 +239,10 @@ class _InferenceLoader:
         return model
 
 
-def _find_resample(model: Any) -> Callable[[], Any] | None:
-    # BDQN.resample_weights() redraws W ~ N(W_target, covariance_scale * Cov) for every environment
-    method = getattr(model, "resample_weights", None)
-    return method if callable(method) else None
-
-
 def _resample_on_episode_start(model: Any) -> None:
-    resample = _find_resample(model)
-    if resample is None:
+    # BDQN.resample_weights() redraws W ~ N(W_target, covariance_scale * Cov) for every environment
+    resample = getattr(model, "resample_weights", None)
+    if not callable(resample):
         print("sb3_bdqn.zoo: this model has no resampling method; the loaded Thompson sample is kept", file=sys.stderr)
         return
     predict = model.predict

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -68,3 +69,15 @@ def test_miniature_sweep(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     assert rerun["status"].eq("done (skipped)").all()
     assert [path.stat().st_mtime_ns for path in monitor_files] == mtimes
     pd.testing.assert_series_equal(rerun["wall_clock_s"], results["wall_clock_s"])
+
+
+def test_iqm_intervals_are_reproducible() -> None:
+    rng = np.random.default_rng(0)
+    scores = {"a": rng.normal(size=(5, 2)), "b": rng.normal(size=(5, 2))}
+    first = benchmark.iqm_with_ci(scores, reps=200)
+    np.random.rand(7)  # other users of NumPy's global RNG neither change nor see the bootstrap
+    state = np.random.get_state()
+    assert benchmark.iqm_with_ci(scores, reps=200) == first
+    np.testing.assert_array_equal(np.random.get_state()[1], state[1])
+    low, high = first["a"][1:]
+    assert low < first["a"][0] < high

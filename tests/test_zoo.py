@@ -151,20 +151,25 @@ def test_optimize_bdqn_and_trial_id(tmp_path, train_in_process):
     assert list((tmp_path / "logs" / "bdqn").glob("CartPole-v1_*/CartPole-v1.zip"))
 
 
-def test_sampler_matches_converter():
+def test_sampler_gives_bdqn_arguments():
     optuna = pytest.importorskip("optuna")
     import gymnasium as gym
 
     from sb3_bdqn import BDQN
-    from sb3_bdqn.hyperparams_opt import convert_bdqn_params, sample_bdqn_params
+    from sb3_bdqn.hyperparams_opt import NET_ARCHS, sample_bdqn_params
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(5):
         trial = study.ask()
-        sampled = sample_bdqn_params(trial, 0, 1, {})
-        assert convert_bdqn_params(trial.params) == sampled
-        model = BDQN("MlpPolicy", gym.make("CartPole-v1"), buffer_size=100, **sampled)
-        assert model.policy.blr_head.features_dim == sampled["policy_kwargs"]["net_arch"][-1]
+        model = BDQN("MlpPolicy", gym.make("CartPole-v1"), buffer_size=100, **sample_bdqn_params(trial, 0, 1, {}))
+        raw = trial.params
+        assert model.gamma == pytest.approx(1 - raw["one_minus_gamma"])
+        assert model.batch_size == 2 ** raw["batch_size_pow"]
+        assert model.train_freq.frequency == raw["train_freq"]
+        assert model.gradient_steps == max(raw["train_freq"] // raw["subsample_steps"], 1)
+        assert model.policy.blr_head.features_dim == NET_ARCHS[raw["net_arch"]][-1]
+        for name in ("prior_variance", "noise_variance", "covariance_scale", "sample_interval", "posterior_batch_size"):
+            assert getattr(model, name) == raw[name]
         study.tell(trial, 0.0)
 
 
