@@ -6,12 +6,19 @@ Overhead of BDQN over SB3's DQN, measured side by side in one run.
    Breakout (MinAtar CNN). BDQN's times include its amortised posterior updates.
 2. Posterior update time vs plain no-grad forward passes of the same torso over the same B replay transitions
    (Nature CNN on 84x84x4 frames, d = 512, |A| = 18).
+3. Peak memory of a posterior update beyond what the process held before it (resident set size sampled every
+   millisecond in a fresh process per B), next to the size of the |A| d x d float64 matrices it must hold
+   (statistics, precision and Cholesky factor): the rest is the streaming's working memory, bounded by the chunk.
 
-    python benchmarks/overhead.py                      # all of it (~8 min on 2 CPU cores)
-    python benchmarks/overhead.py --skip-steps --posterior-batch-size 100000 --device cuda
+    python benchmarks/overhead.py                      # all of it (~15 min on 2 CPU cores)
+    python benchmarks/overhead.py --skip-steps --skip-memory --posterior-batch-size 100000 --device cuda
 """
 
 import argparse
+import os
+import subprocess
+import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -91,10 +98,11 @@ def timed(function: Callable[[], object], repeats: int) -> list[float]:
     return durations
 
 
-def posterior_update_timing(args: argparse.Namespace) -> None:
+def filled_cnn_model(batch: int, device: str) -> BDQN:
+    """A Nature-CNN BDQN (|A| = 18, d = 512) whose replay buffer holds ``batch + 1`` random 84x84x4 frames."""
     from stable_baselines3.common.envs import FakeImageEnv
 
-    n_actions, batch = 18, args.posterior_batch_size
+    n_actions = 18
     fake = FakeImageEnv(screen_height=84, screen_width=84, n_channels=4, discrete=True)
     fake.action_space = gym.spaces.Discrete(n_actions)
     env = VecTransposeImage(DummyVecEnv([lambda: fake]))
@@ -105,7 +113,7 @@ def posterior_update_timing(args: argparse.Namespace) -> None:
         posterior_batch_size=batch,
         optimize_memory_usage=True,
         replay_buffer_kwargs=dict(handle_timeout_termination=False),
-        device=args.device,
+        device=device,
         seed=0,
     )
     rng = np.random.default_rng(0)
@@ -121,7 +129,13 @@ def posterior_update_timing(args: argparse.Namespace) -> None:
             np.zeros(1, dtype=np.float32),
             [{}],
         )
-    chunk = model.posterior_chunk_size
+    return model
+
+
+def posterior_update_timing(args: argparse.Namespace) -> None:
+    batch = args.posterior_batch_size
+    model = filled_cnn_model(batch, args.device)
+    chunk = model.posterior_chunk_samples()
 
     def forward(networks: tuple[str, ...]) -> Callable[[], None]:
         def run() -> None:
@@ -170,6 +184,48 @@ def posterior_update_timing(args: argparse.Namespace) -> None:
     print(f"  ratio update / one plain pass over x (after target update): {median['update_synced'] / median['one']:8.3f}")
 
 
+def resident_bytes() -> int:
+    with open("/proc/self/statm") as file:
+        return int(file.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def measure_refresh_memory(batch: int) -> None:
+    """Child process: print the refresh's peak resident memory above the level before it, in bytes."""
+    model = filled_cnn_model(batch, "cpu")
+    model.posterior_batch_size = 1_000
+    model.update_posterior()  # a small first update: allocator warm-up, lazily loaded kernels
+    model.posterior_batch_size = batch
+    with th.no_grad():
+        for parameter in model.feature_net_target.parameters():
+            parameter.add_(1e-3)  # target != online: the costlier case, three torso passes per chunk
+    baseline, peak, done = resident_bytes(), [0], threading.Event()
+
+    def poll() -> None:
+        while not done.is_set():
+            peak[0] = max(peak[0], resident_bytes())
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=poll)
+    thread.start()
+    model.update_posterior()
+    done.set()
+    thread.join()
+    head = model.policy.blr_head
+    matrices = 3 * head.n_actions * head.features_dim**2 * 8  # statistics, precision, Cholesky factor (float64)
+    print(f"{max(peak[0] - baseline, 0)} {matrices} {model.posterior_chunk_samples()}")
+
+
+def refresh_memory(args: argparse.Namespace) -> None:
+    print("\nPosterior update peak memory, Nature CNN d=512 |A|=18, CPU, fresh process per B, target != online")
+    for batch in args.memory_batch_sizes:
+        command = [sys.executable, __file__, "--measure-memory", str(batch), "--threads", str(args.threads)]
+        peak, matrices, chunk = (int(value) for value in subprocess.check_output(command, text=True).split()[-3:])
+        print(
+            f"  B={batch:>7}: peak above the pre-update level {peak / 2**20:7.1f} MB; of which the |A| d^2 float64 "
+            f"matrices {matrices / 2**20:.1f} MB; the rest (streaming, chunk={chunk}) {(peak - matrices) / 2**20:7.1f} MB"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--chunk", type=int, default=5_000, help="env steps per timed chunk")
@@ -180,9 +236,15 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--skip-steps", action="store_true")
     parser.add_argument("--skip-posterior", action="store_true")
+    parser.add_argument("--skip-memory", action="store_true")
+    parser.add_argument("--memory-batch-sizes", nargs="+", type=int, default=[10_000, 100_000])
+    parser.add_argument("--measure-memory", type=int, default=None, help=argparse.SUPPRESS)  # child process
     parser.add_argument("--envs", nargs="+", default=["CartPole-v1", "MinAtar/Breakout-v1"])
     args = parser.parse_args()
     th.set_num_threads(args.threads)
+    if args.measure_memory is not None:
+        measure_refresh_memory(args.measure_memory)
+        return
 
     if not args.skip_steps:
         from sb3_bdqn.zoo_utils import MinAtarCNN
@@ -208,6 +270,8 @@ def main() -> None:
             )
     if not args.skip_posterior:
         posterior_update_timing(args)
+    if not args.skip_memory:
+        refresh_memory(args)
 
 
 if __name__ == "__main__":

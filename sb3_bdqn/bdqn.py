@@ -8,17 +8,22 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from torch.nn import functional as F
 
 from sb3_bdqn import blr
 from sb3_bdqn.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback
-from sb3_bdqn.policies import BDQNPolicy, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
+from sb3_bdqn.policies import BDQNPolicy, BLRQNetwork, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
 
 SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
+
+#: The paper's "RMSProp, momentum 0.95" as in the authors' code and the DQN setting it refers to
+PAPER_RMSPROP_KWARGS: dict[str, Any] = dict(alpha=0.95, momentum=0.95, eps=0.01, centered=True)
 
 
 class BDQN(OffPolicyAlgorithm):
@@ -57,6 +62,9 @@ class BDQN(OffPolicyAlgorithm):
         environment steps (T_bayes = 10 * T_target = 100k in the paper).
     :param posterior_batch_size: number of replay transitions drawn uniformly for each posterior update
         (B = 100k in the paper; ``min(B, replay size)`` when the buffer holds fewer).
+    :param posterior_warmup: also refresh the posterior once learning starts (at ``max(learning_starts, batch_size)``
+        steps) and then at doubling step counts until they reach ``posterior_update_interval`` (not in the paper:
+        without it a run shorter than T_bayes acts on the prior throughout). False = the paper's schedule only.
     :param prior_variance: prior variance s^2 of every BLR weight (0.001 in the paper)
     :param noise_variance: noise variance s_eps^2 of the regression targets (1 in the paper)
     :param covariance_scale: factor on the posterior covariance when drawing ``W`` (1 in the paper;
@@ -90,10 +98,16 @@ class BDQN(OffPolicyAlgorithm):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
-    # Samples per batched forward pass of a posterior update: bounds its memory, not its result.
-    posterior_chunk_size: int = 2048
+    # Samples per batched pass of a posterior update (None: as many as hold ~2M observation values, 64 to 4096):
+    # bounds its memory, not its result.
+    posterior_chunk_size: int | None = None
+    # Every n-th acting step also computes the mean-greedy actions, to log rollout/thompson_disagreement:
+    # an unbiased estimate that keeps the per-step cost at DQN's.
+    disagreement_every: int = 8
     feature_net: FeatureNetwork
     feature_net_target: FeatureNetwork
+    q_net: BLRQNetwork
+    q_net_target: BLRQNetwork
     policy: BDQNPolicy
 
     def __init__(
@@ -116,6 +130,7 @@ class BDQN(OffPolicyAlgorithm):
         sample_interval: int = 1_000,
         posterior_update_interval: int = 100_000,
         posterior_batch_size: int = 100_000,
+        posterior_warmup: bool = True,
         prior_variance: float = 0.001,
         noise_variance: float = 1.0,
         covariance_scale: float = 1.0,
@@ -150,6 +165,12 @@ class BDQN(OffPolicyAlgorithm):
             raise ValueError(f"loss_weights must be 'sample' (paper) or 'mean' (authors' code), got {loss_weights!r}")
         if loss not in ("mse", "huber"):
             raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
+        # Never mutate the caller's dict (it may be reused, e.g. for a DQN baseline).
+        policy_kwargs = {} if policy_kwargs is None else dict(policy_kwargs)
+        if "optimizer_class" not in policy_kwargs:
+            # The paper's RMSProp; the user's optimizer_kwargs refine it rather than replace it.
+            policy_kwargs["optimizer_class"] = th.optim.RMSprop
+            policy_kwargs["optimizer_kwargs"] = {**PAPER_RMSPROP_KWARGS, **(policy_kwargs.get("optimizer_kwargs") or {})}
 
         super().__init__(
             policy,
@@ -182,6 +203,7 @@ class BDQN(OffPolicyAlgorithm):
         self.sample_interval = sample_interval
         self.posterior_update_interval = posterior_update_interval
         self.posterior_batch_size = posterior_batch_size
+        self.posterior_warmup = posterior_warmup
         self.prior_variance = prior_variance
         self.noise_variance = noise_variance
         self.covariance_scale = covariance_scale
@@ -197,10 +219,8 @@ class BDQN(OffPolicyAlgorithm):
         self.n_thompson_resamples = 0
         self.n_posterior_failures = 0
         self.posterior_update_pending = False
-
-        if "optimizer_class" not in self.policy_kwargs:
-            self.policy_kwargs["optimizer_class"] = th.optim.RMSprop
-            self.policy_kwargs.setdefault("optimizer_kwargs", dict(alpha=0.95, momentum=0.95, eps=0.01, centered=True))
+        self._n_action_calls = 0
+        self._action_pairs: list[th.Tensor] = []
 
         if _init_setup_model:
             self._setup_model()
@@ -211,7 +231,8 @@ class BDQN(OffPolicyAlgorithm):
         # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996
         self.batch_norm_stats = get_parameters_by_name(self.feature_net, ["running_"])
         self.batch_norm_stats_target = get_parameters_by_name(self.feature_net_target, ["running_"])
-        self.policy.blr_head.reset_to_prior(self.prior_variance, self.n_envs)
+        self._torso_is_trainable = any(parameter.requires_grad for parameter in self.feature_net.parameters())
+        self.policy.blr_head.reset_to_prior(self.prior_variance, self.n_envs, self.covariance_scale)
         if self.n_envs > self.target_update_interval:
             warnings.warn(
                 "The number of environments used is greater than the target network "
@@ -223,6 +244,8 @@ class BDQN(OffPolicyAlgorithm):
     def _create_aliases(self) -> None:
         self.feature_net = self.policy.feature_net
         self.feature_net_target = self.policy.feature_net_target
+        self.q_net = self.policy.q_net
+        self.q_net_target = self.policy.q_net_target
 
     def _on_step(self) -> None:
         """Update the target torso every ``target_update_interval`` steps (Algorithm 1 line 15-16)."""
@@ -232,8 +255,38 @@ class BDQN(OffPolicyAlgorithm):
             polyak_update(self.feature_net.parameters(), self.feature_net_target.parameters(), self.tau)
             polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
 
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Thompson sampling (Algorithm 1 line 8): environment i acts greedily on its own draw ``W_i``.
+        Before ``learning_starts`` the actions are uniformly random, as in SB3's off-policy warm-up.
+        """
+        if self.num_timesteps < learning_starts:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        assert self._last_obs is not None, "self._last_obs was not set"
+        self._n_action_calls += 1
+        compare = self._n_action_calls % self.disagreement_every == 0
+        obs, _ = self.policy.obs_to_tensor(self._last_obs)
+        with th.no_grad():
+            actions, mean_actions = self.policy.thompson_actions(obs, self.policy.blr_head.thompson_weights, compare)
+        if mean_actions is not None:
+            self._action_pairs.append(actions != mean_actions)  # counted in bulk: no device sync per step
+        action = actions.cpu().numpy()
+        return action, action
+
+    def pop_disagreement_rate(self) -> float | None:
+        """Fraction of the sampled Thompson actions that differed from the mean-greedy action since the last call."""
+        if not self._action_pairs:
+            return None
+        rate = th.cat(self._action_pairs).float().mean().item()
+        self._action_pairs = []
+        return rate
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """Train the torso with the double-DQN loss of Algorithm 1 line 12-14; the BLR weights stay fixed."""
+        if not self._torso_is_trainable:
+            return  # a fixed feature map: only the posterior learns
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         head = self.policy.blr_head
@@ -244,11 +297,19 @@ class BDQN(OffPolicyAlgorithm):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             # For n-step replay, discount factor is gamma**n_steps (when no early termination)
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            if self.double_q:
+                # One pass of the online torso over x and x' together (Eq. 9 needs phi(x') for a_hat)
+                features, next_features = self.feature_net(
+                    _concat_observations(replay_data.observations, replay_data.next_observations)
+                ).split(batch_size)
+                next_features = next_features.detach()
+            else:
+                features, next_features = self.feature_net(replay_data.observations), None
             with th.no_grad():
                 target_q_values = self._regression_targets(
-                    replay_data.next_observations, replay_data.rewards, replay_data.dones, discounts
+                    replay_data.next_observations, replay_data.rewards, replay_data.dones, discounts, next_features
                 )
-            current_q_values = head.q_values(self.feature_net(replay_data.observations), prediction_weights)
+            current_q_values = head.q_values(features, prediction_weights)
             current_q_values = th.gather(current_q_values, dim=1, index=replay_data.actions.long())
             if self.loss == "mse":
                 loss = F.mse_loss(current_q_values, target_q_values)
@@ -272,23 +333,25 @@ class BDQN(OffPolicyAlgorithm):
         rewards: th.Tensor,
         dones: th.Tensor,
         discounts: th.Tensor | float,
+        online_next_features: th.Tensor | None = None,
         target_is_online: bool = False,
     ) -> th.Tensor:
         """
         ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9),
         or with the plain max over ``W_target^T phi_target(x')`` when ``double_q`` is off.
 
+        :param online_next_features: ``phi(x')`` of the online torso when already computed
         :param target_is_online: the target torso equals the online one, so one forward pass serves both
         """
         head = self.policy.blr_head
         if not self.double_q:
             next_q_values = head.q_values(self.feature_net_target(next_observations), head.target_weights)
             return rewards + (1 - dones) * discounts * next_q_values.max(dim=1, keepdim=True).values
-        next_features = self.feature_net(next_observations)
-        next_actions = head.q_values(next_features, head.thompson_weights[0]).argmax(dim=1, keepdim=True)
-        if not target_is_online:
-            next_features = self.feature_net_target(next_observations)
-        next_q_values = th.gather(head.q_values(next_features, head.target_weights), dim=1, index=next_actions)
+        if online_next_features is None:
+            online_next_features = self.feature_net(next_observations)
+        next_actions = head.q_values(online_next_features, head.thompson_weights[0]).argmax(dim=1, keepdim=True)
+        target_features = online_next_features if target_is_online else self.feature_net_target(next_observations)
+        next_q_values = th.gather(head.q_values(target_features, head.target_weights), dim=1, index=next_actions)
         return rewards + (1 - dones) * discounts * next_q_values
 
     def _target_is_online(self) -> bool:
@@ -296,14 +359,28 @@ class BDQN(OffPolicyAlgorithm):
         online, target = self.feature_net.state_dict(), self.feature_net_target.state_dict()
         return all(th.equal(online[key], target[key]) for key in online)
 
+    def posterior_chunk_samples(self) -> int:
+        """Samples per batched pass of a posterior update (``posterior_chunk_size``, else from the observation size)."""
+        if self.posterior_chunk_size is not None:
+            return self.posterior_chunk_size
+        spaces_ = (
+            self.observation_space.spaces.values()
+            if isinstance(self.observation_space, spaces.Dict)
+            else [self.observation_space]
+        )
+        values_per_obs = sum(int(np.prod(space.shape or (1,))) for space in spaces_)
+        return int(np.clip(2**21 // max(values_per_obs, 1), 64, 4096))
+
     def update_posterior(self) -> None:
         """
         Recompute the BLR posterior from ``min(B, replay size)`` uniformly drawn transitions (Eq. 5):
         features from the current torso, targets from the target torso and ``W_target``; then set
-        ``W_target`` to the posterior mean and redraw ``W``.
+        ``W_target`` to the posterior mean and redraw ``W`` (with ``resample_on_episode_end``, each environment
+        redraws at the end of its episode instead, so a draw lasts a whole episode).
 
-        If the statistics are not finite or cannot be factorised, the previous posterior is kept and the
-        failure is warned about and logged (``posterior/n_failures``).
+        The transitions are streamed in chunks into float64 sufficient statistics: the memory beyond those
+        (|A| d^2 doubles) is one chunk's, whatever B. If the statistics are not finite or cannot be factorised,
+        the previous posterior is kept and the failure is warned about and logged (``posterior/n_failures``).
         """
         assert self.replay_buffer is not None, "update_posterior needs a replay buffer"
         self.posterior_update_pending = False
@@ -315,20 +392,22 @@ class BDQN(OffPolicyAlgorithm):
         self.policy.set_training_mode(False)
         target_is_online = self._target_is_online()
         stats = blr.BLRStatistics(head.n_actions, head.features_dim, device=self.device)
-        features, actions = [], []
+        chunk_size = self.posterior_chunk_samples()
+        # The first chunk is kept to estimate the mean predictive std once the posterior is known.
+        first_features, first_actions = None, None
         try:
             with th.no_grad():
-                for start in range(0, n_transitions, self.posterior_chunk_size):
-                    data = self.replay_buffer.sample(
-                        min(self.posterior_chunk_size, n_transitions - start), env=self._vec_normalize_env
-                    )
+                for start in range(0, n_transitions, chunk_size):
+                    data = self.replay_buffer.sample(min(chunk_size, n_transitions - start), env=self._vec_normalize_env)
                     discounts = data.discounts if data.discounts is not None else self.gamma
+                    features = self.feature_net(data.observations)
+                    next_features = self.feature_net(data.next_observations) if self.double_q else None
                     targets = self._regression_targets(
-                        data.next_observations, data.rewards, data.dones, discounts, target_is_online
+                        data.next_observations, data.rewards, data.dones, discounts, next_features, target_is_online
                     )
-                    features.append(self.feature_net(data.observations))
-                    actions.append(data.actions.reshape(-1))
-                    stats.update(features[-1], actions[-1], targets)
+                    stats.update(features, data.actions, targets)
+                    if first_features is None:
+                        first_features, first_actions = features, data.actions
                 mean, precision_cholesky = blr.posterior(stats, self.prior_variance, self.noise_variance)
                 if not bool(th.isfinite(mean).all()):
                     raise blr.NonFiniteStatisticsError("the posterior mean is not finite")
@@ -338,15 +417,30 @@ class BDQN(OffPolicyAlgorithm):
             self._record("posterior/n_failures", self.n_posterior_failures)
             return
         head.set_posterior(mean, precision_cholesky)
-        head.resample(n_samples=self.n_envs, covariance_scale=self.covariance_scale)
+        if not self.resample_on_episode_end:
+            head.resample(n_samples=self.n_envs, covariance_scale=self.covariance_scale)
         self.n_posterior_updates += 1
 
-        std = blr.predictive_std(precision_cholesky, th.cat(features), th.cat(actions)).mean().item()
+        assert first_features is not None and first_actions is not None
+        std = blr.predictive_std(precision_cholesky, first_features, first_actions).mean().item()
         self._record("posterior/n_updates", self.n_posterior_updates)
         self._record("posterior/update_time_s", time.perf_counter() - start_time)
         self._record("posterior/batch_size", n_transitions)
         self._record("posterior/predictive_std", std)
         self._record("posterior/prior_share", blr.prior_share(stats, self.prior_variance, self.noise_variance).max().item())
+
+    def posterior_warmup_steps(self) -> list[int]:
+        """
+        Step counts of the warm-up refreshes (``posterior_warmup``): ``s, 2s, 4s, ...`` below
+        ``posterior_update_interval``, from ``s = max(learning_starts, batch_size)``; empty when off.
+        """
+        if not self.posterior_warmup:
+            return []
+        steps, step = [], max(self.learning_starts, self.batch_size, 1)
+        while step < self.posterior_update_interval:
+            steps.append(step)
+            step *= 2
+        return steps
 
     def resample_weights(self, indices: list[int] | None = None) -> None:
         """
@@ -399,8 +493,50 @@ class BDQN(OffPolicyAlgorithm):
             progress_bar=progress_bar,
         )
 
+    def set_parameters(
+        self,
+        load_path_or_dict: str | dict[str, Any],
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """
+        SB3's ``set_parameters``, refusing early (and clearly) an optimizer state saved by another optimizer class,
+        which torch would accept and then fail on at the first gradient step.
+        """
+        params = load_path_or_dict
+        if not isinstance(params, dict):
+            _, params, _ = load_from_zip_file(params, device=device, load_data=False)
+            assert params is not None
+        saved: dict[str, Any] | None = params.get("policy.optimizer")  # type: ignore[assignment]
+        if saved is not None and saved.get("param_groups"):
+            saved_keys = set(saved["param_groups"][0]) - {"params"}
+            own_keys = set(self.policy.optimizer.param_groups[0]) - {"params"}
+            if saved_keys != own_keys:
+                raise ValueError(
+                    f"the saved optimizer state (hyperparameters {sorted(saved_keys)}) was not made by this model's "
+                    f"{type(self.policy.optimizer).__name__} ({sorted(own_keys)}): build the model with the saved "
+                    "policy_kwargs['optimizer_class'] (BDQN.load does), or load without the optimizer state"
+                )
+        super().set_parameters(params, exact_match=exact_match, device=device)
+
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "feature_net", "feature_net_target"]
+        return [
+            *super()._excluded_save_params(),
+            "feature_net",
+            "feature_net_target",
+            "q_net",
+            "q_net_target",
+            "_action_pairs",
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
+
+
+def _concat_observations(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
+    """Stack two observation batches (tensors or dicts of tensors) along the batch dimension."""
+    if isinstance(first, dict):
+        assert isinstance(second, dict)
+        return {key: th.cat([first[key], second[key]]) for key in first}
+    assert isinstance(second, th.Tensor)
+    return th.cat([first, second])

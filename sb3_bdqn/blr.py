@@ -121,8 +121,8 @@ def posterior(
     """
     if prior_variance <= 0 or noise_variance <= 0:
         raise ValueError(f"variances must be positive, got prior {prior_variance} and noise {noise_variance}")
-    eye = th.eye(stats.features_dim, dtype=th.float64, device=stats.gram.device)
-    precision = stats.gram / noise_variance + eye / prior_variance
+    precision = stats.gram / noise_variance
+    precision.diagonal(dim1=-2, dim2=-1).add_(1.0 / prior_variance)  # in place: one |A| d^2 temporary, not three
     chol = cholesky_with_jitter(precision)
     mean = th.cholesky_solve((stats.feature_target / noise_variance).unsqueeze(-1), chol).squeeze(-1)
     return mean, chol
@@ -170,10 +170,10 @@ def sample_weights(
     :return: Samples in float64, shape (n_samples, |A|, d)
     """
     n_actions, dim = mean.shape
-    noise = th.randn(n_samples, n_actions, dim, 1, dtype=th.float64, device=precision_cholesky.device, generator=generator)
-    # L^T x = z  =>  Cov(x) = (L L^T)^-1 = Xi
-    upper = precision_cholesky.mT.unsqueeze(0).expand(n_samples, -1, -1, -1)
-    deviation = th.linalg.solve_triangular(upper, noise, upper=True).squeeze(-1)
+    noise = th.randn(n_samples, n_actions, dim, dtype=th.float64, device=precision_cholesky.device, generator=generator)
+    # L^T x = z  =>  Cov(x) = (L L^T)^-1 = Xi; all draws of an action are the columns of one right-hand side,
+    # so each factor is used once, never copied per draw.
+    deviation = th.linalg.solve_triangular(precision_cholesky.mT, noise.permute(1, 2, 0), upper=True).permute(2, 0, 1)
     return mean.to(th.float64) + covariance_scale**0.5 * deviation
 
 

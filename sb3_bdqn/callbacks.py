@@ -19,10 +19,16 @@ def crossed_multiple(num_timesteps: int, n_envs: int, period: int) -> bool:
     return num_timesteps // period > (num_timesteps - n_envs) // period
 
 
+def crossed_step(num_timesteps: int, n_envs: int, step: int) -> bool:
+    """Whether the last ``env.step()`` (``n_envs`` transitions) reached or passed ``step``."""
+    return num_timesteps - n_envs < step <= num_timesteps
+
+
 class PosteriorUpdateCallback(BaseCallback):
     """
-    Recompute the BLR posterior every ``model.posterior_update_interval`` steps (T_bayes, Algorithm 1 line 18-19):
-    then ``W_target`` becomes the posterior mean and the Thompson weights are redrawn.
+    Recompute the BLR posterior every ``model.posterior_update_interval`` steps (T_bayes, Algorithm 1 line 18-19),
+    and at the warm-up steps of ``model.posterior_warmup_steps()``: then ``W_target`` becomes the posterior mean
+    and the Thompson weights are redrawn.
 
     A crossing of the period marks the update as pending on the model (so a checkpoint taken in between keeps
     it) and the update runs at the end of that rollout, after the step's target-network update: the order of
@@ -31,9 +37,15 @@ class PosteriorUpdateCallback(BaseCallback):
 
     model: "BDQN"
 
+    def _init_callback(self) -> None:
+        self.warmup_steps = self.model.posterior_warmup_steps()
+
     def _on_step(self) -> bool:
-        if crossed_multiple(self.num_timesteps, self.model.n_envs, self.model.posterior_update_interval):
-            self.model.posterior_update_pending = True
+        model, n_envs = self.model, self.model.n_envs
+        if crossed_multiple(self.num_timesteps, n_envs, model.posterior_update_interval) or any(
+            crossed_step(self.num_timesteps, n_envs, step) for step in self.warmup_steps
+        ):
+            model.posterior_update_pending = True
         return True
 
     def _on_rollout_end(self) -> None:
@@ -62,6 +74,6 @@ class ThompsonSamplingCallback(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
-        rate = self.model.policy.blr_head.pop_disagreement_rate()
+        rate = self.model.pop_disagreement_rate()
         if rate is not None:
             self.logger.record("rollout/thompson_disagreement", rate)

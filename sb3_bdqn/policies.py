@@ -1,4 +1,4 @@
-from typing import Any
+from typing import Any, Literal
 
 import torch as th
 from gymnasium import spaces
@@ -89,7 +89,7 @@ class FeatureNetwork(BasePolicy):
 
 class BLRHead(nn.Module):
     """
-    State of the Bayesian linear regression over phi(x), one weight vector per action.
+    State of the Bayesian linear regression over phi(x), one weight vector per action: a plain holder of tensors.
 
     Registered buffers (they move with ``.to(device)`` and are saved in ``policy.pth``):
 
@@ -105,7 +105,6 @@ class BLRHead(nn.Module):
     posterior_mean: th.Tensor
     precision_cholesky: th.Tensor
     thompson_weights: th.Tensor
-    disagreement_every: int = 8
 
     def __init__(self, n_actions: int, features_dim: int) -> None:
         super().__init__()
@@ -114,11 +113,6 @@ class BLRHead(nn.Module):
         self.register_buffer("posterior_mean", th.zeros(n_actions, features_dim))
         self.register_buffer("precision_cholesky", blr.prior_cholesky(n_actions, features_dim, 1.0))
         self.register_buffer("thompson_weights", th.zeros(1, n_actions, features_dim))
-        # (Thompson, mean-greedy) action pairs, counted in bulk: no extra device sync per env step
-        self._n_calls = 0
-        self._action_pairs: list[th.Tensor] = []
-        self._n_disagreements = 0
-        self._n_thompson_actions = 0
 
     @property
     def target_weights(self) -> th.Tensor:
@@ -129,16 +123,16 @@ class BLRHead(nn.Module):
     def n_samples(self) -> int:
         return self.thompson_weights.shape[0]
 
-    def reset_to_prior(self, prior_variance: float, n_samples: int) -> None:
+    def reset_to_prior(self, prior_variance: float, n_samples: int, covariance_scale: float = 1.0) -> None:
         """
-        Algorithm 1, line 1: ``W_target ~ N(0, s^2 I)``, ``Cov = s^2 I``, then ``W ~ N(W_target, Cov)``.
+        Algorithm 1, line 1: ``W_target ~ N(0, s^2 I)``, ``Cov = s^2 I``, then ``W ~ N(W_target, covariance_scale * Cov)``.
 
         A random rather than zero initial mean keeps the greedy action from sticking to action 0.
         """
         device = self.posterior_mean.device
         self.posterior_mean = th.randn(self.n_actions, self.features_dim, device=device) * prior_variance**0.5
         self.precision_cholesky = blr.prior_cholesky(self.n_actions, self.features_dim, prior_variance, device)
-        self.resample(n_samples)
+        self.resample(n_samples, covariance_scale=covariance_scale)
 
     def set_posterior(self, mean: th.Tensor, precision_cholesky: th.Tensor) -> None:
         self.posterior_mean.copy_(mean)
@@ -160,58 +154,16 @@ class BLRHead(nn.Module):
             draws = blr.sample_weights(self.posterior_mean, self.precision_cholesky, len(indices), covariance_scale)
             self.thompson_weights[indices] = draws.to(self.thompson_weights.dtype)
 
-    def q_values(self, features: th.Tensor, weights: th.Tensor) -> th.Tensor:
+    @staticmethod
+    def q_values(features: th.Tensor, weights: th.Tensor) -> th.Tensor:
         """
         :param features: phi(x), shape (N, d)
-        :param weights: (|A|, d) for one weight set, or (N, |A|, d) for one set per row
+        :param weights: (|A|, d) for one weight set shared by all rows, or (N, |A|, d) for one set per row
         :return: Q-values, shape (N, |A|)
         """
         if weights.ndim == 2:
             return features @ weights.T
         return th.bmm(weights, features.unsqueeze(-1)).squeeze(-1)
-
-    def thompson_q_values(self, features: th.Tensor) -> th.Tensor:
-        """Q-values under the Thompson draws: row i uses draw i when there is one draw per row, else draw 0."""
-        if self.n_samples > 1 and features.shape[0] == self.n_samples:
-            return self.q_values(features, self.thompson_weights)
-        return self.q_values(features, self.thompson_weights[0])
-
-    def thompson_actions(self, features: th.Tensor) -> th.Tensor:
-        """
-        Greedy actions under the Thompson draws.
-
-        Every ``disagreement_every``-th call also computes the mean-greedy actions, to log how often they differ
-        (``rollout/thompson_disagreement``): an unbiased estimate that keeps the per-step cost at DQN's.
-        """
-        self._n_calls += 1
-        if self._n_calls % self.disagreement_every != 0:
-            return self.thompson_q_values(features).argmax(dim=1)
-        if self.n_samples > 1 and features.shape[0] == self.n_samples:
-            actions = self.thompson_q_values(features).argmax(dim=1)
-            pairs = th.stack([actions, self.q_values(features, self.posterior_mean).argmax(dim=1)], dim=1)
-        else:
-            both = features @ th.cat([self.thompson_weights[0], self.posterior_mean]).T
-            pairs = both.view(-1, 2, self.n_actions).argmax(dim=2)
-        self._action_pairs.append(pairs)
-        if len(self._action_pairs) >= 1024:  # bound the memory when predict() is called outside learn()
-            self._fold_action_pairs()
-        return pairs[:, 0]
-
-    def _fold_action_pairs(self) -> None:
-        if self._action_pairs:
-            pairs = th.cat(self._action_pairs)
-            self._action_pairs = []
-            self._n_disagreements += int((pairs[:, 0] != pairs[:, 1]).sum())
-            self._n_thompson_actions += pairs.shape[0]
-
-    def pop_disagreement_rate(self) -> float | None:
-        """Fraction of Thompson actions that differed from the mean-greedy action since the last call."""
-        self._fold_action_pairs()
-        if self._n_thompson_actions == 0:
-            return None
-        rate = self._n_disagreements / self._n_thompson_actions
-        self._n_disagreements = self._n_thompson_actions = 0
-        return rate
 
     def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
         # The number of draws follows n_envs, which may differ between save and load: adopt the saved shape.
@@ -219,6 +171,47 @@ class BLRHead(nn.Module):
         if saved is not None and saved.shape != self.thompson_weights.shape:
             self.thompson_weights = th.empty_like(saved, device=self.thompson_weights.device)
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+class BLRQNetwork(BasePolicy):
+    """
+    SB3 ``QNetwork``'s interface over a BDQN torso and BLR weights: ``Q(x) = W^T phi(x)``, shape (N, |A|).
+
+    ``BDQNPolicy.q_net`` uses the online torso and the posterior mean; ``q_net_target`` the target torso and
+    ``W_target``. Both hold the policy's own modules (not copies), so code written for DQN's ``q_net``
+    (inspecting or exporting Q-values, BatchNorm train/eval handling, ``features_extractor`` checks) sees the
+    trained parameters.
+
+    :param feature_net: The torso phi
+    :param blr_head: The BLR head holding the weights
+    :param weights: Name of the head's weights to use: ``"posterior_mean"`` or ``"target_weights"``
+    """
+
+    action_space: spaces.Discrete
+
+    def __init__(self, feature_net: FeatureNetwork, blr_head: BLRHead, weights: Literal["posterior_mean", "target_weights"]):
+        super().__init__(
+            feature_net.observation_space,
+            feature_net.action_space,
+            features_extractor=feature_net.features_extractor,
+            normalize_images=feature_net.normalize_images,
+        )
+        self.feature_net = feature_net
+        self.blr_head = blr_head
+        self.weights = weights
+        self.features_dim = feature_net.features_dim
+        self.net_arch = feature_net.net_arch
+        self.activation_fn = feature_net.activation_fn
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        :param obs: Observation
+        :return: The estimated Q-Value for each action.
+        """
+        return self.blr_head.q_values(self.feature_net(obs), getattr(self.blr_head, self.weights))
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        return self(observation).argmax(dim=1).reshape(-1)
 
 
 class BDQNPolicy(BasePolicy):
@@ -287,11 +280,30 @@ class BDQNPolicy(BasePolicy):
         self.feature_net_target.set_training_mode(False)
         assert isinstance(self.action_space, spaces.Discrete)
         self.blr_head = BLRHead(int(self.action_space.n), self.feature_net.phi_dim).to(self.device)
+        # SB3 DQN's q_net / q_net_target. A tuple is not registered as a submodule, so the state dict (the file
+        # format) keeps a single copy of each tensor, under feature_net / feature_net_target / blr_head.
+        self._q_networks = (
+            BLRQNetwork(self.feature_net, self.blr_head, "posterior_mean"),
+            BLRQNetwork(self.feature_net_target, self.blr_head, "target_weights"),
+        )
+        parameters = list(self.feature_net.parameters())
+        # A parameter-free torso (net_arch=[] on a parameter-free extractor) is a fixed feature map: the BLR
+        # alone learns, and torch refuses an empty parameter list, so the optimizer gets one empty group.
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
-            self.feature_net.parameters(),
+            parameters if parameters else [{"params": []}],
             lr=lr_schedule(1),
             **self.optimizer_kwargs,
         )
+
+    @property
+    def q_net(self) -> BLRQNetwork:
+        """Online Q-network: the online torso and the posterior mean (what ``predict(deterministic=True)`` uses)."""
+        return self._q_networks[0]
+
+    @property
+    def q_net_target(self) -> BLRQNetwork:
+        """Target Q-network: the target torso and ``W_target``."""
+        return self._q_networks[1]
 
     def make_feature_net(self) -> FeatureNetwork:
         # Make sure we always have separate networks for features extractors etc
@@ -302,10 +314,31 @@ class BDQNPolicy(BasePolicy):
         return self._predict(obs, deterministic=deterministic)
 
     def _predict(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        """Greedy actions on the posterior mean (``deterministic``) or on the first Thompson draw, for every row."""
+        weights = self.blr_head.posterior_mean if deterministic else self.blr_head.thompson_weights[0]
+        return self.blr_head.q_values(self.feature_net(obs), weights).argmax(dim=1).reshape(-1)
+
+    def thompson_actions(
+        self, obs: PyTorchObs, weights: th.Tensor, with_mean_actions: bool = False
+    ) -> tuple[th.Tensor, th.Tensor | None]:
+        """
+        Greedy actions on explicitly given weights, from one pass of the torso.
+
+        :param obs: Observations, N rows
+        :param weights: (|A|, d) shared by every row, or (N, |A|, d): row i acts on ``weights[i]``
+        :param with_mean_actions: also return the posterior-mean greedy actions (same features)
+        :return: ``(actions, mean_actions or None)``, shape (N,)
+        """
         features = self.feature_net(obs)
-        if deterministic:
-            return self.blr_head.q_values(features, self.blr_head.posterior_mean).argmax(dim=1).reshape(-1)
-        return self.blr_head.thompson_actions(features).reshape(-1)
+        head = self.blr_head
+        if not with_mean_actions:
+            return head.q_values(features, weights).argmax(dim=1), None
+        if weights.ndim == 3 and weights.shape[0] > 1:
+            return head.q_values(features, weights).argmax(dim=1), head.q_values(features, head.posterior_mean).argmax(dim=1)
+        # one fused product for both weight sets
+        both = features @ th.cat([weights.reshape(head.n_actions, -1), head.posterior_mean]).T
+        actions = both.view(-1, 2, head.n_actions).argmax(dim=2)
+        return actions[:, 0], actions[:, 1]
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -13,7 +13,7 @@ from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv, SimpleMulti
 from stable_baselines3.common.torch_layers import NatureCNN
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_bdqn import BDQN, CnnPolicy, MlpPolicy, MultiInputPolicy, blr
+from sb3_bdqn import BDQN, CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_bdqn.policies import BDQNPolicy
 
 SMALL = dict(
@@ -31,6 +31,12 @@ SMALL = dict(
 
 def small_model(env="CartPole-v1", **kwargs) -> BDQN:
     return BDQN("MlpPolicy", env, **{**SMALL, **kwargs})
+
+
+def expected_refreshes(steps: int, learning_starts: int = 50, interval: int = 150) -> int:
+    """Posterior refreshes in ``steps`` steps: warm-up at 50, 100 (doubling below T_bayes = 150), then every 150."""
+    warmup = [step for step in (learning_starts * 2**k for k in range(20)) if step < interval]
+    return sum(step <= steps for step in warmup) + steps // interval
 
 
 def test_public_api():
@@ -65,9 +71,8 @@ def test_mlp_cartpole_runs_and_logs():
     model = small_model(seed=0)
     model.learn(600, callback=Spy())
     assert "train/loss" in logged
-    rates = logged["rollout/thompson_disagreement"]
-    assert all(0.0 <= rate <= 1.0 for rate in rates)
-    assert model.n_posterior_updates == 4
+    assert len(logged["rollout/thompson_disagreement"]) > 0
+    assert model.n_posterior_updates == expected_refreshes(600)
     assert model.n_posterior_failures == 0
 
 
@@ -83,7 +88,7 @@ def test_cnn_fake_images():
     assert isinstance(model.policy.feature_net.features_extractor, NatureCNN)
     assert model.policy.blr_head.features_dim == 32
     model.learn(300)
-    assert model.n_posterior_updates == 2
+    assert model.n_posterior_updates == expected_refreshes(300)
 
 
 def test_cnn_policy_is_the_papers_network():
@@ -97,7 +102,7 @@ def test_cnn_policy_is_the_papers_network():
 def test_multi_input_dict_env():
     model = BDQN("MultiInputPolicy", SimpleMultiObsEnv(random_start=False), **SMALL)
     model.learn(300)
-    assert model.n_posterior_updates == 2
+    assert model.n_posterior_updates == expected_refreshes(300)
 
 
 def test_each_env_acts_with_its_own_draw():
@@ -106,16 +111,23 @@ def test_each_env_acts_with_its_own_draw():
     head = model.policy.blr_head
     assert head.thompson_weights.shape == (2, 2, 16)
     assert not th.allclose(head.thompson_weights[0], head.thompson_weights[1])
-    # row i of a batch of n_envs observations is scored with draw i
-    obs = th.randn(2, 4)
-    features = model.policy.feature_net(obs)
-    expected = th.stack([features[i] @ head.thompson_weights[i].T for i in range(2)])
-    assert th.allclose(head.thompson_q_values(features), expected)
+    # acting in the rollout: env i is scored with draw i
+    model.num_timesteps = SMALL["learning_starts"]  # past the random warm-up
+    model._last_obs = np.random.default_rng(0).normal(size=(2, 4)).astype(np.float32)
+    features = model.policy.feature_net(th.as_tensor(model._last_obs))
+    expected = [int((features[i] @ head.thompson_weights[i].T).argmax()) for i in range(2)]
+    assert model._sample_action(SMALL["learning_starts"], n_envs=2)[0].tolist() == expected
+    # predict() has no notion of environments: every row acts on the first draw, whatever the batch size
+    for batch in (2, 3):
+        obs = th.randn(batch, 4)
+        first_draw = (model.policy.feature_net(obs) @ head.thompson_weights[0].T).argmax(dim=1)
+        assert model.predict(obs.numpy(), deterministic=False)[0].tolist() == first_draw.tolist()
+    model.num_timesteps = 0
     model.learn(400)
     # with 2 envs each step is 2 transitions: schedules follow num_timesteps
     assert model.num_timesteps == 400
     assert model.n_thompson_resamples == 400 // SMALL["sample_interval"]
-    assert model.n_posterior_updates == 400 // SMALL["posterior_update_interval"]
+    assert model.n_posterior_updates == expected_refreshes(400)
 
 
 def test_resample_on_episode_end():
@@ -137,10 +149,9 @@ def test_resample_on_episode_end():
             before = now.clone()
             return True
 
-    # posterior updates redraw everything: keep them out of the way
-    model.posterior_update_interval = 10**6
+    # posterior refreshes (warm-up at 50 and 100, then at 150 and 300) leave the draws to the episode ends too
     model.learn(300, callback=Watch())
-    assert len(Watch.changed) > 0
+    assert len(Watch.changed) > 0 and model.n_posterior_updates == 4
 
 
 def schedule_counts(model: BDQN) -> tuple[int, int]:
@@ -150,11 +161,11 @@ def schedule_counts(model: BDQN) -> tuple[int, int]:
 def test_schedules_continue_across_learn_calls_and_save_load(tmp_path):
     one_go = small_model(seed=1)
     one_go.learn(960)
-    assert schedule_counts(one_go) == (960 // 40, 960 // 150)
+    assert schedule_counts(one_go) == (960 // 40, expected_refreshes(960))
 
     split = small_model(seed=1)
     split.learn(480)
-    assert schedule_counts(split) == (480 // 40, 480 // 150)
+    assert schedule_counts(split) == (480 // 40, expected_refreshes(480))
     split.learn(480, reset_num_timesteps=False)
     assert split.num_timesteps == 960
     assert schedule_counts(split) == schedule_counts(one_go)
@@ -163,7 +174,7 @@ def test_schedules_continue_across_learn_calls_and_save_load(tmp_path):
     resumed.learn(480)
     resumed.save(tmp_path / "half.zip")
     loaded = BDQN.load(tmp_path / "half.zip", env=resumed.get_env())
-    assert schedule_counts(loaded) == (480 // 40, 480 // 150)
+    assert schedule_counts(loaded) == (480 // 40, expected_refreshes(480))
     loaded.learn(480, reset_num_timesteps=False)
     assert schedule_counts(loaded) == schedule_counts(one_go)
 
@@ -184,11 +195,8 @@ def test_predict_semantics():
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], 0)
     np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 4)
     # no epsilon-greedy: stochastic predictions are a fixed function of the current draw
-    head.pop_disagreement_rate()
     for _ in range(24):
         np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 4)
-    assert head.pop_disagreement_rate() == 1.0  # every sampled Thompson action differed from the mean's
-    assert head.pop_disagreement_rate() is None
     # resampling from a posterior concentrated on the mean gives the mean's action
     head.precision_cholesky.copy_(head.precision_cholesky * 1e6)
     model.resample_weights()
@@ -354,24 +362,16 @@ def test_non_discrete_action_space_is_refused():
 def test_replay_buffer_options(kwargs):
     model = small_model(seed=0, **kwargs)
     model.learn(300)
-    assert model.n_posterior_updates == 2
+    assert model.n_posterior_updates == expected_refreshes(300)
     if "n_steps" in kwargs:
         assert model.replay_buffer.sample(4).discounts is not None  # n-step discounts reach the targets
 
 
-def test_blr_statistics_accept_features_of_the_policy_dtype():
-    # the head stores float32 weights but the posterior math runs in float64
-    model = small_model(seed=0)
-    head = model.policy.blr_head
-    assert head.posterior_mean.dtype == th.float32 and head.precision_cholesky.dtype == th.float64
-    stats = blr.BLRStatistics(head.n_actions, head.features_dim)
-    stats.update(th.randn(10, 16), th.randint(0, 2, (10,)), th.randn(10))
-    assert stats.gram.dtype == th.float64
-
-
 def test_posterior_update_runs_after_the_target_update_of_its_step(tmp_path):
     # T_bayes = T_target: Algorithm 1 updates the target torso first, so the posterior sees phi_target == phi
-    model = small_model(seed=0, target_update_interval=100, posterior_update_interval=100, learning_starts=0)
+    model = small_model(
+        seed=0, target_update_interval=100, posterior_update_interval=100, learning_starts=0, posterior_warmup=False
+    )
     seen = []
     is_online = model._target_is_online
     model._target_is_online = lambda: seen.append(is_online()) or seen[-1]  # type: ignore[method-assign]

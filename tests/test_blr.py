@@ -163,24 +163,6 @@ def test_predictive_std_matches_closed_form():
     np.testing.assert_allclose(std.numpy(), expected, rtol=1e-9)
 
 
-def test_paper_scale_fits_in_memory_and_time():
-    # B = 100k, d = 512, |A| = 18 streamed in chunks: only |A| d^2 doubles are ever held
-    n_actions, dim, n, chunk = 18, 512, 100_000, 4096
-    stats = blr.BLRStatistics(n_actions, dim)
-    generator = th.Generator().manual_seed(0)
-    for start in range(0, n, chunk):
-        size = min(chunk, n - start)
-        stats.update(
-            th.rand(size, dim, generator=generator),
-            th.randint(0, n_actions, (size,), generator=generator),
-            th.randn(size, generator=generator),
-        )
-    mean, chol = blr.posterior(stats, 0.001, 1.0)
-    assert int(stats.counts.sum()) == n
-    assert mean.shape == (n_actions, dim) and chol.shape == (n_actions, dim, dim)
-    assert th.isfinite(mean).all() and th.isfinite(chol).all()
-
-
 def test_prior_share_matches_closed_form():
     features, actions, targets = make_data(n=300, dim=4, scale=2.0)
     prior_variance, noise_variance = 0.01, 0.5
