@@ -180,28 +180,69 @@ class BLRQNetwork(BasePolicy):
     ``BDQNPolicy.q_net`` uses the online torso and the posterior mean; ``q_net_target`` the target torso and
     ``W_target``. Both hold the policy's own modules (not copies), so code written for DQN's ``q_net``
     (inspecting or exporting Q-values, BatchNorm train/eval handling, ``features_extractor`` checks) sees the
-    trained parameters.
+    trained parameters. Built without ``feature_net`` / ``blr_head`` (as ``BLRQNetwork.load`` does), it makes
+    its own, so that ``q_net.save(path)`` and ``BLRQNetwork.load(path)`` round-trip like SB3's ``QNetwork``.
 
-    :param feature_net: The torso phi
-    :param blr_head: The BLR head holding the weights
-    :param weights: Name of the head's weights to use: ``"posterior_mean"`` or ``"target_weights"``
+    :param observation_space: Observation space
+    :param action_space: Action space
+    :param features_extractor: Features extractor of the torso
+    :param features_dim: Output dimension of the features extractor
+    :param net_arch: Hidden layer sizes of the torso after the extractor; the last one is d
+    :param activation_fn: Activation function
+    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param weights: The head's weights to use: ``"posterior_mean"`` or ``"target_weights"`` (``W_target``)
+    :param feature_net: The torso phi to use (default: a new one from the arguments above)
+    :param blr_head: The BLR head to use (default: a new one)
     """
 
     action_space: spaces.Discrete
 
-    def __init__(self, feature_net: FeatureNetwork, blr_head: BLRHead, weights: Literal["posterior_mean", "target_weights"]):
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        features_extractor: BaseFeaturesExtractor,
+        features_dim: int,
+        net_arch: list[int] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        normalize_images: bool = True,
+        weights: Literal["posterior_mean", "target_weights"] = "posterior_mean",
+        feature_net: FeatureNetwork | None = None,
+        blr_head: BLRHead | None = None,
+    ) -> None:
         super().__init__(
-            feature_net.observation_space,
-            feature_net.action_space,
-            features_extractor=feature_net.features_extractor,
-            normalize_images=feature_net.normalize_images,
+            observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if feature_net is None:
+            feature_net = FeatureNetwork(
+                observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images
+            )
+        if blr_head is None:
+            blr_head = BLRHead(int(action_space.n), feature_net.phi_dim)
         self.feature_net = feature_net
         self.blr_head = blr_head
         self.weights = weights
         self.features_dim = feature_net.features_dim
         self.net_arch = feature_net.net_arch
         self.activation_fn = feature_net.activation_fn
+
+    @classmethod
+    def over(
+        cls, feature_net: FeatureNetwork, blr_head: BLRHead, weights: Literal["posterior_mean", "target_weights"]
+    ) -> "BLRQNetwork":
+        """The Q-network of an existing torso and head (shared, not copied)."""
+        return cls(
+            feature_net.observation_space,
+            feature_net.action_space,
+            feature_net.features_extractor,
+            feature_net.features_dim,
+            feature_net.net_arch,
+            feature_net.activation_fn,
+            feature_net.normalize_images,
+            weights,
+            feature_net,
+            blr_head,
+        )
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
@@ -212,6 +253,19 @@ class BLRQNetwork(BasePolicy):
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         return self(observation).argmax(dim=1).reshape(-1)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                features_extractor=self.features_extractor,
+                features_dim=self.features_dim,
+                net_arch=self.net_arch,
+                activation_fn=self.activation_fn,
+                weights=self.weights,
+            )
+        )
+        return data
 
 
 class BDQNPolicy(BasePolicy):
@@ -283,8 +337,8 @@ class BDQNPolicy(BasePolicy):
         # SB3 DQN's q_net / q_net_target. A tuple is not registered as a submodule, so the state dict (the file
         # format) keeps a single copy of each tensor, under feature_net / feature_net_target / blr_head.
         self._q_networks = (
-            BLRQNetwork(self.feature_net, self.blr_head, "posterior_mean"),
-            BLRQNetwork(self.feature_net_target, self.blr_head, "target_weights"),
+            BLRQNetwork.over(self.feature_net, self.blr_head, "posterior_mean"),
+            BLRQNetwork.over(self.feature_net_target, self.blr_head, "target_weights"),
         )
         parameters = list(self.feature_net.parameters())
         # A parameter-free torso (net_arch=[] on a parameter-free extractor) is a fixed feature map: the BLR

@@ -205,3 +205,20 @@ def test_posterior_bootstraps_through_truncation_not_termination(terminate):
     expected = 1.5 if terminate else 2.0
     # min(B, replay) = 900 transitions drawn with replacement: the terminal share varies by a few percent
     np.testing.assert_allclose(model.policy.blr_head.posterior_mean.numpy().ravel(), expected, rtol=0.05)
+
+
+@pytest.mark.parametrize("weights", ["q_net", "q_net_target"])
+def test_q_net_save_and_load_alone(tmp_path, weights):
+    # as SB3's test_save_load_q_net: the Q-network saved on its own loads into an equal network
+    model = BDQN("MlpPolicy", "CartPole-v1", policy_kwargs=dict(net_arch=[16]), seed=0, **SMALL)
+    model.learn(200)
+    q_net = getattr(model, weights)
+    obs = np.stack([model.observation_space.sample() for _ in range(10)])
+    q_net.save(tmp_path / "q_net.pkl")
+    loaded = BLRQNetwork.load(tmp_path / "q_net.pkl")
+    assert loaded.feature_net is not q_net.feature_net
+    for key, value in q_net.state_dict().items():
+        assert th.equal(value, loaded.state_dict()[key])
+    with th.no_grad():
+        assert th.allclose(loaded(th.as_tensor(obs)), q_net(th.as_tensor(obs)))
+    np.testing.assert_array_equal(loaded.predict(obs)[0], q_net.predict(obs)[0])
