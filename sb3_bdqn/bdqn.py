@@ -71,6 +71,11 @@ class BDQN(OffPolicyAlgorithm):
         the authors' code uses 0.001). 0 acts greedily on the posterior mean.
     :param loss_weights: weights of the torso's prediction ``[W^T phi(x)]_a`` in the loss: ``"sample"``, the
         Thompson draw (paper, Algorithm 1 line 14), or ``"mean"``, the posterior mean (authors' code).
+    :param posterior_target_weights: ``W_target`` in the posterior refresh's regression targets: ``"mean"``, the
+        previous posterior mean (paper, Algorithm 1), or ``"sample"``, one draw from the previous posterior shared
+        by all targets of the refresh, scaled by ``covariance_scale`` (RLSVI-style, not in the paper): the sampled error then carries over into
+        the new posterior, so uncertainty propagates along the chain of bootstrapped targets instead of staying
+        local to each (state, action). The torso loss keeps the mean.
     :param loss: ``"mse"``, the squared error of Algorithm 1 line 14 (paper and authors' code), or ``"huber"``,
         the smooth L1 loss of SB3's DQN.
     :param double_q: regression targets (torso loss and posterior) with the double-DQN action
@@ -135,6 +140,7 @@ class BDQN(OffPolicyAlgorithm):
         noise_variance: float = 1.0,
         covariance_scale: float = 1.0,
         loss_weights: Literal["sample", "mean"] = "sample",
+        posterior_target_weights: Literal["mean", "sample"] = "mean",
         loss: Literal["mse", "huber"] = "mse",
         double_q: bool = True,
         resample_on_episode_end: bool = False,
@@ -163,6 +169,10 @@ class BDQN(OffPolicyAlgorithm):
             raise ValueError(f"covariance_scale must be a finite float >= 0, got {covariance_scale!r}")
         if loss_weights not in ("sample", "mean"):
             raise ValueError(f"loss_weights must be 'sample' (paper) or 'mean' (authors' code), got {loss_weights!r}")
+        if posterior_target_weights not in ("mean", "sample"):
+            raise ValueError(
+                f"posterior_target_weights must be 'mean' (paper) or 'sample' (RLSVI-style), got {posterior_target_weights!r}"
+            )
         if loss not in ("mse", "huber"):
             raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
         # Never mutate the caller's dict (it may be reused, e.g. for a DQN baseline).
@@ -208,6 +218,7 @@ class BDQN(OffPolicyAlgorithm):
         self.noise_variance = noise_variance
         self.covariance_scale = covariance_scale
         self.loss_weights = loss_weights
+        self.posterior_target_weights = posterior_target_weights
         self.loss = loss
         self.double_q = double_q
         self.resample_on_episode_end = resample_on_episode_end
@@ -335,6 +346,7 @@ class BDQN(OffPolicyAlgorithm):
         discounts: th.Tensor | float,
         online_next_features: th.Tensor | None = None,
         target_is_online: bool = False,
+        target_weights: th.Tensor | None = None,
     ) -> th.Tensor:
         """
         ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9),
@@ -342,16 +354,19 @@ class BDQN(OffPolicyAlgorithm):
 
         :param online_next_features: ``phi(x')`` of the online torso when already computed
         :param target_is_online: the target torso equals the online one, so one forward pass serves both
+        :param target_weights: the weights in place of ``W_target`` (default: ``W_target``, the posterior mean)
         """
         head = self.policy.blr_head
+        if target_weights is None:
+            target_weights = head.target_weights
         if not self.double_q:
-            next_q_values = head.q_values(self.feature_net_target(next_observations), head.target_weights)
+            next_q_values = head.q_values(self.feature_net_target(next_observations), target_weights)
             return rewards + (1 - dones) * discounts * next_q_values.max(dim=1, keepdim=True).values
         if online_next_features is None:
             online_next_features = self.feature_net(next_observations)
         next_actions = head.q_values(online_next_features, head.thompson_weights[0]).argmax(dim=1, keepdim=True)
         target_features = online_next_features if target_is_online else self.feature_net_target(next_observations)
-        next_q_values = th.gather(head.q_values(target_features, head.target_weights), dim=1, index=next_actions)
+        next_q_values = th.gather(head.q_values(target_features, target_weights), dim=1, index=next_actions)
         return rewards + (1 - dones) * discounts * next_q_values
 
     def _target_is_online(self) -> bool:
@@ -391,6 +406,10 @@ class BDQN(OffPolicyAlgorithm):
         head = self.policy.blr_head
         self.policy.set_training_mode(False)
         target_is_online = self._target_is_online()
+        target_weights = head.target_weights
+        if self.posterior_target_weights == "sample":
+            draw = blr.sample_weights(head.posterior_mean, head.precision_cholesky, 1, self.covariance_scale)[0]
+            target_weights = draw.to(head.posterior_mean.dtype)
         stats = blr.BLRStatistics(head.n_actions, head.features_dim, device=self.device)
         chunk_size = self.posterior_chunk_samples()
         # The first chunk is kept to estimate the mean predictive std once the posterior is known.
@@ -403,7 +422,13 @@ class BDQN(OffPolicyAlgorithm):
                     features = self.feature_net(data.observations)
                     next_features = self.feature_net(data.next_observations) if self.double_q else None
                     targets = self._regression_targets(
-                        data.next_observations, data.rewards, data.dones, discounts, next_features, target_is_online
+                        data.next_observations,
+                        data.rewards,
+                        data.dones,
+                        discounts,
+                        next_features,
+                        target_is_online,
+                        target_weights,
                     )
                     stats.update(features, data.actions, targets)
                     if first_features is None:

@@ -344,6 +344,7 @@ def test_policy_save_load(tmp_path):
         (dict(batch_size=0), "batch_size"),
         (dict(target_update_interval=0), "target_update_interval"),
         (dict(loss_weights="max"), "loss_weights"),
+        (dict(posterior_target_weights="max"), "posterior_target_weights"),
         (dict(loss="l1"), "loss"),
         (dict(policy_kwargs=dict(net_arch=[16, 0])), "feature size"),
     ],

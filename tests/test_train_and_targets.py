@@ -10,7 +10,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from torch.nn import functional as F
 
-from sb3_bdqn import BDQN
+from sb3_bdqn import BDQN, blr
 
 SMALL = dict(
     learning_starts=50,
@@ -172,3 +172,34 @@ def test_default_bdqn_learns_what_default_dqn_learns():
             assert model.n_posterior_updates == 5  # at 100, 200, 400, 800, 1600
     assert scores["dqn"] >= 70  # of 100: DQN with its defaults learns the task in 2000 steps
     assert scores["bdqn"] >= scores["dqn"]
+
+
+def test_rlsvi_style_targets_use_one_draw_of_the_previous_posterior(monkeypatch):
+    model = trained_model(prior_variance=0.5, noise_variance=0.3, posterior_batch_size=64, posterior_target_weights="sample")
+    batch = fixed_batch(model, 64)
+    use_batch(model, batch, monkeypatch)
+    head = model.policy.blr_head
+    draws: list[th.Tensor] = []
+    sample_weights = blr.sample_weights
+
+    def recording_sample_weights(*args, **kwargs) -> th.Tensor:
+        draws.append(sample_weights(*args, **kwargs))
+        return draws[-1]
+
+    monkeypatch.setattr(blr, "sample_weights", recording_sample_weights)
+    previous_mean = head.posterior_mean.clone()
+    with th.no_grad():
+        features = model.feature_net(batch.observations).double().numpy()
+        a_hat = (model.feature_net(batch.next_observations) @ head.thompson_weights[0].T).argmax(dim=1, keepdim=True)
+        next_target_features = model.feature_net_target(batch.next_observations)
+    model.update_posterior()
+    target_draw = draws[0][0].float()  # the first draw is the targets' (then come the Thompson redraws)
+    assert not th.allclose(target_draw, previous_mean)
+    with th.no_grad():
+        next_q = (next_target_features @ target_draw.T).gather(1, a_hat)
+    targets = (batch.rewards + (1 - batch.dones) * model.gamma * next_q).double().numpy().ravel()
+    actions = batch.actions.numpy().ravel()
+    for action in range(2):
+        phi, y = features[actions == action], targets[actions == action]
+        mean = np.linalg.solve(phi.T @ phi / 0.3 + np.eye(16) / 0.5, phi.T @ y / 0.3)
+        np.testing.assert_allclose(head.posterior_mean[action].numpy(), mean, rtol=1e-4, atol=1e-6)
