@@ -29,10 +29,12 @@ atari:
   n_timesteps: !!float 1e7
   # Paper Sec. VI-b: "The experience replay contains the 1M most recent transitions".
   buffer_size: 1000000
-  # SB3: 1M Atari frames only fit with memory-optimised storage (next obs not stored twice), which requires
-  # handle_timeout_termination=False (AtariWrapper episodes end by termination; the zoo's Atari note).
+  # SB3: 1M Atari frames only fit with memory-optimised storage (each observation stored once). SB3's own buffer
+  # then needs handle_timeout_termination=False, which makes ALE's 108k-frame time limit (a truncation) a false
+  # terminal state; this buffer instead never samples the truncated transitions (their stored next observation is
+  # the next episode's reset observation), see sb3_bdqn/buffers.py.
   optimize_memory_usage: True
-  replay_buffer_kwargs: "dict(handle_timeout_termination=False)"
+  replay_buffer_class: sb3_bdqn.buffers.TruncationAwareReplayBuffer
   # Paper Sec. VI-b: "RMSProp, with learning rate of 0.0025, and a momentum of 0.95, inspired by [8]".
   # SB3 equivalent: BDQN's default optimiser (no optimizer_class in policy_kwargs) = th.optim.RMSprop(alpha=0.95,
   # momentum=0.95, eps=0.01, centered=True), the DQN-Nature/MXNet centered RMSProp of the code (gamma1=gamma2=0.95,
@@ -117,6 +119,12 @@ Acrobot-v1:
 # (16-filter 3x3 conv + FC 128 = phi, d = 128), BDQN periods with the paper's ratios on T_target = 1000.
 MinAtar/Breakout-v1: &minatar-bdqn
   env_wrapper: sb3_bdqn.zoo_utils.MinAtarWrapper
+  # MinAtar has no time limit, and a greedy policy can survive without scoring (an evaluation episode ran
+  # 24,000 +/- 17,000 steps). A truncation at 27,000 steps = ALE's 108k-frame limit (30 min of play) at frame
+  # skip 4, i.e. as many decisions per episode as the Atari protocol. gym.make applies it (TimeLimit inside the
+  # zoo's Monitor, so truncated episodes are logged and evaluated); a command-line --env-kwargs replaces it.
+  env_kwargs:
+    max_episode_steps: 27000
   n_timesteps: !!float 1e5
   policy: 'CnnPolicy'
   policy_kwargs: "dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[],

@@ -112,6 +112,10 @@ Acrobot-v1:
 # -params exploration_fraction:0.02 train_freq:1 to reproduce the paper's schedule).
 MinAtar/Breakout-v1: &minatar-dqn
   env_wrapper: sb3_bdqn.zoo_utils.MinAtarWrapper
+  # Time limit (truncation) of 27,000 steps, as in hyperparams/bdqn.yml: MinAtar has none, and a greedy policy can
+  # survive without scoring; 27,000 = ALE's 108k-frame limit at frame skip 4 (same decisions per episode as Atari).
+  env_kwargs:
+    max_episode_steps: 27000
   n_timesteps: !!float 1e5
   policy: 'CnnPolicy'
   policy_kwargs: "dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[],

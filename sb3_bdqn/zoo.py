@@ -12,14 +12,18 @@ Patch points (all checked against rl_zoo3 2.9.2):
 * Default hyperparameter file: ``ExperimentManager`` uses ``rl_zoo3/hyperparams/{algo}.yml`` when ``-conf`` is
   absent. For the project's algorithms (and for ``dqn`` on the env ids that the project's ``dqn.yml`` covers,
   e.g. MinAtar) :func:`train_main` inserts ``--conf-file <project yml>`` into the command line.
-* ``policy_kwargs`` strings are ``eval()``-ed in the globals of ``rl_zoo3.exp_manager`` (which has ``th``,
-  ``nn``, ``np``...): the ``sb3_bdqn`` package is added to those globals, so yml files can name
-  ``sb3_bdqn.zoo_utils.MinAtarCNN``.
+* ``policy_kwargs`` / ``replay_buffer_class`` strings are ``eval()``-ed in the globals of ``rl_zoo3.exp_manager``
+  (which has ``th``, ``nn``, ``np``...): the ``sb3_bdqn`` package is added to those globals, so yml files can name
+  ``sb3_bdqn.zoo_utils.MinAtarCNN`` or ``sb3_bdqn.buffers.TruncationAwareReplayBuffer``.
 * ``enjoy()`` / ``record_video()`` keep a *local* list ``off_policy_algos`` (used to load off-policy agents with
   ``buffer_size=1``), which cannot be patched; while they run, ``ALGOS[algo]`` for the project's algorithms is
   replaced by :class:`_InferenceLoader`, whose ``load`` adds the same overrides (and the BDQN action mode).
 * Environments: MinAtar ids are registered (``minatar.gym.register_envs()``) and ``DeepSea-v0`` (``sb3_bdqn.envs``)
   before the zoo checks ``--env`` against the gymnasium registry.
+* ``rl_zoo3.train.ExperimentManager`` (looked up by name in ``train()``) is replaced during :func:`train_main` by
+  a subclass (``_experiment_manager_class``) that gives the evaluation env the preset's ``env_kwargs`` too: the zoo passes a
+  preset's ``env_kwargs`` (e.g. the MinAtar presets' ``max_episode_steps``) to the training env only, unless
+  ``--env-kwargs`` is given on the command line.
 
 ``rl_zoo3`` is imported lazily: ``import sb3_bdqn`` never needs it.
 """
@@ -33,6 +37,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 #: Algorithms the project adds to the zoo: name -> (module, class name).
@@ -79,6 +84,45 @@ def _yml_sections(path: Path) -> set[str]:
     return set(content)
 
 
+def is_atari(env_id: str) -> bool:
+    """
+    The zoo's own test for "Atari env" (``ExperimentManager.is_atari``: the env's entry point is ALE's ``AtariEnv``),
+    with the zoo's and the project's environments registered first, as ``train.py`` does.
+
+    :param env_id: gymnasium id
+    :return: whether the zoo treats ``env_id`` as an Atari env (and reads the ``atari`` preset section)
+    """
+    import gymnasium as gym
+    import rl_zoo3.import_envs  # noqa: F401  (registers ALE's ids, as train.py does)
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    register_envs(env_id)
+    if env_id not in gym.envs.registry:
+        raise ValueError(f"env id {env_id!r} is not registered in gymnasium (nor by rl_zoo3 / sb3_bdqn)")
+    return ExperimentManager.is_atari(env_id)
+
+
+def preset_section(presets: dict[str, Any], env_id: str, source: Any = "the presets") -> dict[str, Any]:
+    """
+    The section of a hyperparameter file that the zoo uses for ``env_id``, found as
+    ``ExperimentManager.read_hyperparameters`` does: the env id, else ``atari`` for Atari ids, else ``default``.
+
+    :param presets: the parsed yml (section name -> hyperparameters)
+    :param env_id: gymnasium id
+    :param source: where ``presets`` comes from (for error messages)
+    :return: the section
+    """
+    if env_id in presets:
+        return presets[env_id]
+    if is_atari(env_id):
+        if "atari" not in presets:
+            raise ValueError(f"{source} has no {env_id!r} and no 'atari' section (the zoo needs one for Atari ids)")
+        return presets["atari"]
+    if "default" not in presets:
+        raise ValueError(f"{source} has no {env_id!r} and no 'default' section")
+    return presets["default"]
+
+
 def _import_algo(algo: str) -> type:
     module_name, class_name = PROJECT_ALGOS[algo]
     return getattr(importlib.import_module(module_name), class_name)
@@ -97,7 +141,8 @@ def register_algos(strict: bool = False) -> list[str]:
     import rl_zoo3.utils
 
     import sb3_bdqn
-    import sb3_bdqn.zoo_utils  # makes `sb3_bdqn.zoo_utils` resolvable in the yml eval namespace
+    import sb3_bdqn.buffers  # makes `sb3_bdqn.buffers` / `sb3_bdqn.zoo_utils` resolvable in the yml eval namespace
+    import sb3_bdqn.zoo_utils
 
     from .hyperparams_opt import convert_bdqn_params, sample_bdqn_params
 
@@ -212,7 +257,37 @@ def train_main(argv: Sequence[str] | None = None) -> None:
     import rl_zoo3.train
 
     register_envs(_peek_args(argv).env)
-    _run_zoo_main(rl_zoo3.train.train, _with_default_conf(argv), "train.py")
+    # train() looks ExperimentManager up in its module's globals
+    zoo_globals = vars(rl_zoo3.train)
+    zoo_manager = zoo_globals["ExperimentManager"]
+    zoo_globals["ExperimentManager"] = _experiment_manager_class()
+    try:
+        _run_zoo_main(rl_zoo3.train.train, _with_default_conf(argv), "train.py")
+    finally:
+        zoo_globals["ExperimentManager"] = zoo_manager
+
+
+def _experiment_manager_class() -> Any:
+    """:return: the zoo's ``ExperimentManager`` with one change (defined here: ``rl_zoo3`` is imported lazily)"""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    class ProjectExperimentManager(ExperimentManager):
+        """
+        The zoo's ``ExperimentManager``; the evaluation env also gets the preset's ``env_kwargs``.
+
+        The zoo sets ``eval_env_kwargs`` from the command line before it reads the preset, so a preset's
+        ``env_kwargs`` (or ``-params env_kwargs:...``) reach the training env only: with the MinAtar presets'
+        ``max_episode_steps`` the evaluation episodes would have no time limit. As the zoo already does for
+        ``--env-kwargs``, the evaluation env here gets the training env's kwargs unless ``--eval-env-kwargs`` is given.
+        """
+
+        def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
+            processed = super()._preprocess_hyperparams(hyperparams)
+            if self._eval_env_kwargs_args is None:
+                self.eval_env_kwargs = self.env_kwargs
+            return processed
+
+    return ProjectExperimentManager
 
 
 class _InferenceLoader:
@@ -240,7 +315,14 @@ class _InferenceLoader:
 
 
 def _resample_on_episode_start(model: Any) -> None:
-    # BDQN.resample_weights() redraws W ~ N(W_target, covariance_scale * Cov) for every environment
+    """
+    Make ``model.predict`` draw a new Thompson sample for each environment whose episode starts.
+
+    BDQN keeps one draw of ``W`` per environment; ``resample_weights(indices)`` redraws those of the listed
+    environments (``None``: all of them, as many as ``model.n_envs``).
+
+    :param model: a loaded BDQN (any model without ``resample_weights`` keeps its behaviour, with a warning)
+    """
     resample = getattr(model, "resample_weights", None)
     if not callable(resample):
         print("sb3_bdqn.zoo: this model has no resampling method; the loaded Thompson sample is kept", file=sys.stderr)
@@ -248,8 +330,17 @@ def _resample_on_episode_start(model: Any) -> None:
     predict = model.predict
 
     def predict_with_resample(observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
-        if not deterministic and episode_start is not None and bool(episode_start[0]):
-            resample()
+        if not deterministic and episode_start is not None:
+            starts = np.flatnonzero(episode_start)
+            if len(episode_start) != model.n_envs:
+                # The model was saved with the training env count; it now plays in len(episode_start) envs and
+                # needs one draw per env (the zoo loads models without their env, so n_envs is not updated)
+                model.n_envs = len(episode_start)
+                resample()
+            elif starts.size == len(episode_start):
+                resample()
+            elif starts.size:
+                resample(indices=starts.tolist())
         return predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
 
     model.predict = predict_with_resample

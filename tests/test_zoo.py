@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch as th
 import yaml
 
 pytest.importorskip("rl_zoo3")
@@ -131,6 +132,29 @@ def test_enjoy_thompson_resamples(tmp_path, monkeypatch, capsys):
     assert rl_zoo3.utils.ALGOS["bdqn"] is BDQN  # the inference loader is removed afterwards
 
 
+def test_thompson_mode_redraws_each_env_at_its_episode_start(tmp_path):
+    from sb3_bdqn import BDQN
+    from sb3_bdqn.zoo import _InferenceLoader
+
+    BDQN("MlpPolicy", "CartPole-v1", buffer_size=100, learning_starts=10, seed=0).save(tmp_path / "model.zip")
+    model = _InferenceLoader(BDQN, thompson_resample=True).load(tmp_path / "model.zip")
+    head = model.policy.blr_head
+    obs = np.zeros((3, 4), dtype=np.float32)
+    model.predict(obs, episode_start=np.ones(3, dtype=bool))
+    # trained with 1 env, played with 3: one draw per env
+    assert head.thompson_weights.shape[0] == 3
+    before = head.thompson_weights.clone()
+    model.predict(obs, episode_start=np.array([False, True, False]))
+    changed = (head.thompson_weights != before).flatten(1).any(dim=1).tolist()
+    assert changed == [False, True, False]  # only env 1 started an episode
+    before = head.thompson_weights.clone()
+    model.predict(obs, episode_start=np.array([True, False, True]))
+    assert (head.thompson_weights != before).flatten(1).any(dim=1).tolist() == [True, False, True]
+    before = head.thompson_weights.clone()
+    model.predict(obs, episode_start=np.ones(3, dtype=bool), deterministic=True)  # mean mode: no draw
+    assert th.equal(head.thompson_weights, before)
+
+
 def test_optimize_bdqn_and_trial_id(tmp_path, train_in_process):
     train = _in_process(train_in_process)
     storage = "optuna.log"
@@ -149,6 +173,38 @@ def test_optimize_bdqn_and_trial_id(tmp_path, train_in_process):
     )  # fmt: skip
     assert "Loading from Optuna study" in output
     assert list((tmp_path / "logs" / "bdqn").glob("CartPole-v1_*/CartPole-v1.zip"))
+
+
+def test_optuna_workers_share_one_sqlite_study(tmp_path):
+    # Tuning across machines: every worker runs the same command against one Optuna storage (README, "Tuning")
+    optuna = pytest.importorskip("optuna")
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    # Create the study once before the workers start, as Optuna's maintainers advise (optuna/optuna#1092): two
+    # workers initialising a fresh database at once race on its schema (IntegrityError on alembic_version, seen
+    # here in 1 of 5 tries). The zoo maximises the evaluation return and loads an existing study as it is.
+    optuna_cli = Path(sys.executable).parent / "optuna"
+    subprocess.run([str(optuna_cli), "create-study", "--storage", storage, "--study-name", "S", "--direction", "maximize"],
+                   check=True, capture_output=True)  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    workers = []
+    for worker in range(2):
+        cwd = tmp_path / f"worker{worker}"
+        cwd.mkdir()
+        command = [
+            sys.executable, str(ROOT / "train.py"), "--algo", "bdqn", "--env", "CartPole-v1", "-optimize",
+            "--storage", storage, "--study-name", "S", "--n-trials", "1", "-n", "200", "--n-startup-trials", "2",
+            "--pruner", "none", "--eval-episodes", "1", "--no-optim-plots", "--num-threads", "1", "--seed", str(worker),
+        ]  # fmt: skip
+        workers.append(
+            subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        )
+    outputs = [worker.communicate(timeout=300)[0] for worker in workers]
+    for worker, output in zip(workers, outputs, strict=True):
+        assert worker.returncode == 0, output[-3000:]
+    study = optuna.load_study(study_name="S", storage=storage)
+    complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
+    assert len(complete) == 2  # one trial from each worker, in the one study
+    assert sorted(trial.number for trial in study.trials) == [0, 1]
 
 
 def test_sampler_gives_bdqn_arguments():
@@ -188,11 +244,16 @@ def test_atari_preset_pong(tmp_path, train_in_process):
     model = BDQN.load(tmp_path / "logs" / "bdqn" / "PongNoFrameskip-v4_1" / "PongNoFrameskip-v4.zip", buffer_size=1)
     assert model.observation_space.shape == (4, 84, 84)
     assert model.policy.blr_head.features_dim == 512
-    assert model.n_posterior_updates == 1
+    # warm-up refreshes at learning_starts = 100 and 200 (doubling, below T_bayes), then T_bayes = 250
+    assert model.n_posterior_updates == 3
     assert isinstance(model.policy.optimizer, __import__("torch").optim.RMSprop)
     assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(0.0025)
     assert model.target_update_interval == 10_000 and model.sample_interval == 100
+    # memory-optimised storage that leaves ALE's 108k-frame truncations out of the samples (tests/test_buffers.py)
+    from sb3_bdqn.buffers import TruncationAwareReplayBuffer
+
     assert model.optimize_memory_usage
+    assert isinstance(model.replay_buffer, TruncationAwareReplayBuffer) and model.replay_buffer.skip_truncated
 
 
 @pytest.mark.parametrize("algo", ["dqn", "ddqn"])
@@ -219,6 +280,47 @@ def test_minatar_presets_bdqn_and_dqn(tmp_path, train_in_process):
         assert str(Path("hyperparams") / f"{algo}.yml") in output
         assert "VecTransposeImage" not in output
         assert (tmp_path / "logs" / algo / "MinAtar-Breakout-v1_1" / "MinAtar-Breakout-v1.zip").is_file()
+
+
+MINATAR_IDS = [f"MinAtar/{game}-v1" for game in ("Breakout", "SpaceInvaders", "Asterix", "Freeway", "Seaquest")]
+
+
+def test_minatar_presets_have_a_time_limit():
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.monitor import Monitor
+
+    from sb3_bdqn.zoo import hyperparams_file, register_envs
+    from sb3_bdqn.zoo_utils import MinAtarWrapper
+
+    register_envs("MinAtar/Breakout-v1")
+    for algo in ("bdqn", "dqn", "ddqn"):
+        presets = yaml.safe_load(hyperparams_file(algo).read_text())
+        assert {key for key in presets if key.startswith("MinAtar/")} == set(MINATAR_IDS), algo
+        for env_id in MINATAR_IDS:
+            assert presets[env_id]["env_kwargs"] == {"max_episode_steps": 27000}, (algo, env_id)
+    # Built the zoo's way (make_vec_env: gym.make(id, **env_kwargs), Monitor, then env_wrapper), the TimeLimit is
+    # inside the Monitor, so truncated episodes are logged and counted by evaluate_policy
+    env = make_vec_env("MinAtar/Breakout-v1", env_kwargs={"max_episode_steps": 27000}, wrapper_class=MinAtarWrapper)
+    monitor = env.envs[0].env
+    assert isinstance(monitor, Monitor) and isinstance(monitor.env, gym.wrappers.TimeLimit)
+    assert monitor.env.spec.max_episode_steps == 27000
+
+
+def test_preset_time_limit_truncates_training_and_evaluation(tmp_path, train_in_process):
+    # The preset's env_kwargs (here overridden through -params, as a preset would set them, with a 5-step limit:
+    # Breakout's shortest episode lasts 6 steps) reach both the training env and the evaluation env
+    train = _in_process(train_in_process)
+    train(
+        "--algo", "dqn", "--env", "MinAtar/Breakout-v1", "-n", "200", "--eval-freq", "100", "--eval-episodes", "3",
+        "-params", "learning_starts:100", "env_kwargs:dict(max_episode_steps=5)",
+        cwd=tmp_path,
+    )  # fmt: skip
+    run_dir = tmp_path / "logs" / "dqn" / "MinAtar-Breakout-v1_1"
+    lengths = np.loadtxt(run_dir / "0.monitor.csv", delimiter=",", skiprows=2, usecols=1)
+    assert len(lengths) == 40 and (lengths == 5).all()  # every training episode truncated and logged
+    with np.load(run_dir / "evaluations.npz") as evaluations:
+        assert (evaluations["ep_lengths"] == 5).all()  # the zoo alone gives the evaluation env no time limit
 
 
 def test_register_and_conf_resolution():
