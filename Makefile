@@ -13,7 +13,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e ".[atari,minatar,zoo,benchmark,test]"
+	$(BIN)/python -m pip install -q -e ".[atari,minatar,zoo,benchmark,ray,test]"
 	touch $@
 
 # The main job: train BDQN on CartPole-v1 with a progress bar, then print its evaluation.

@@ -13,7 +13,7 @@ draw), DQN / DDQN greedily. Reported per model:
   where ``phi == 0`` (then ``Q = 0`` for both actions whatever the draw, and the argmax tie picks action 0).
 
 Usage: ``python benchmarks/deepsea_diagnostics.py RUN_FOLDER [RUN_FOLDER ...]`` (folders searched for
-``DeepSea-v0.zip``, e.g. ``benchmarks/results/deepsea/logs/bdqn/DeepSea-v0_size10/seed_0``).
+``DeepSea-v0.zip``, e.g. ``benchmarks/results/deepsea/logs/bdqn/DeepSea-v0_size10_1`` for seed 0).
 """
 
 from __future__ import annotations

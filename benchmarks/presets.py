@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import glob
 import json
-import re
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,10 +28,13 @@ def read_run(run_dir: Path, train_windows: Sequence[tuple[int, int]] = ()) -> di
     evaluations = run_dir / "evaluations.npz"
     if not evaluations.is_file():
         return None
-    env_folder = re.sub(r"_\d+$", "", run_dir.name)
-    args_file = run_dir / env_folder / "args.yml"
-    model_file = run_dir / f"{env_folder}.zip"
-    if not args_file.is_file() or not model_file.is_file():
+    # the zoo's <ENV>/args.yml (the folder name is <ENV>_<id> for the zoo, <TAG>_<id> for the harness: env kwargs)
+    args_files = sorted(run_dir.glob("*/args.yml"))
+    if not args_files:
+        return None
+    args_file = args_files[0]
+    model_file = run_dir / f"{args_file.parent.name}.zip"
+    if not model_file.is_file():
         return None  # unfinished run
     with open(args_file) as file:
         args = yaml.load(file, Loader=yaml.UnsafeLoader)
@@ -90,7 +92,7 @@ def main() -> None:
     args = parser.parse_args()
 
     groups: dict[tuple[str, int, str], list[dict]] = defaultdict(list)
-    # zoo run folders (<algo>/<env>_<id>/), also nested as in the harness's OUT/logs/<algo>/<env>/seed_<s>/
+    # zoo run folders (<algo>/<env>_<id>/, as in the harness's OUT/logs), also nested deeper (older harness layout)
     # (glob.glob follows symbolic links to run folders, Path.rglob does not)
     for run_dir in sorted({Path(path).parent for path in glob.glob(f"{args.log_folder}/**/evaluations.npz", recursive=True)}):
         run = read_run(run_dir, [tuple(window) for window in args.train_window])

@@ -2,16 +2,28 @@
 Comparison harness: BDQN, DQN and DDQN over environments and seeds, trained by the zoo's own training code.
 
 Every run is one ``train.py`` process (:func:`sb3_bdqn.zoo.train_main`, i.e. rl-zoo3's ``train()``), launched as
-``python -c "from sb3_bdqn.zoo import train_main; train_main()" --algo A --env E --seed S -n BUDGET
--f OUT/logs/A/ENV/seed_S --eval-freq F --eval-episodes K [--conf-file CONF_DIR/A.yml] [zoo flags]``, so the runs use
-exactly the presets and code path of ``python train.py``. Each run leaves the zoo's Monitor log
-(``0.monitor.csv``, with the ``bad_episode`` / ``treasure`` columns on DeepSea when the preset sets
-``monitor_kwargs``), ``evaluations.npz`` (EvalCallback), the final model, and a ``result.json`` marker written by
-the harness once the process succeeded: a rerun skips the runs that have one.
+``python -c "from sb3_bdqn.zoo import train_main; train_main()" --algo A --env E --seed S -n BUDGET -f STAGING
+--eval-freq F --eval-episodes K [--conf-file CONF_DIR/A.yml] [zoo flags]``, so the runs use exactly the presets and
+code path of ``python train.py``. The training process gets the folder that holds this package on its
+``PYTHONPATH``, so a source checkout works without installing it.
 
-Outputs in ``OUT``: ``results.csv`` (one row per run), ``curves_<env>.png`` (mean over seeds and 95% bootstrap
-interval, x axis in environment steps) and ``summary.md`` (IQM and stratified-bootstrap 95% CIs from ``rliable``,
-per environment and, min/max-normalised per environment, across environments).
+Layout of ``OUT`` (the zoo's own, so that ``python -m rl_zoo3.plots.all_plots -f OUT/logs --algo A --env TAG``,
+``plot_train`` and ``enjoy.py -f OUT/logs --exp-id K`` find the runs):
+
+* ``OUT/logs/<algo>/<TAG>_<K>/``: one finished run, the zoo's run folder (``0.monitor.csv`` with the ``bad_episode``
+  / ``treasure`` columns on DeepSea when the preset sets ``monitor_kwargs``, ``evaluations.npz``, the final and
+  best models, ``<ENV>/config.yml``), the process's ``train.log`` and a ``result.json`` marker. ``TAG`` is the env
+  id with ``/`` replaced by ``-`` and the env kwargs appended (``MinAtar-Breakout-v1``, ``DeepSea-v0_size10``);
+  ``K = seed + 1`` (the zoo numbers runs from 1; ``--exp-id 0`` means "latest" to ``enjoy.py``).
+* ``OUT/staging/<algo>/<TAG>_<K>/``: the ``-f`` folder of a run in progress; moved to ``OUT/logs`` when the process
+  succeeds (a failed run stays there with its ``train.log``). A rerun skips the finished runs and starts the others
+  afresh.
+* ``OUT/results.csv`` (one row per run, with the DeepSea scores) and ``OUT/summary.md`` (per environment, IQM over
+  seeds with rliable's stratified-bootstrap 95% CIs: numbers the zoo's plotting scripts only draw).
+
+Learning curves, bootstrap bands and rliable's aggregate plots come from the zoo's plotting scripts on ``OUT/logs``
+(README, "Comparisons"). ``--backend ray`` runs the training processes as Ray tasks (a local Ray, or a cluster at
+``--ray-address`` whose nodes share ``OUT``'s filesystem).
 
 Example (DeepSea presets of ``benchmarks/hyperparams``, 3 seeds, 2 sizes)::
 
@@ -28,11 +40,12 @@ import json
 import math
 import os
 import shutil
+import site
 import subprocess
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,6 +79,10 @@ RESULT_COLUMNS = (
 MARKER = "result.json"
 #: Code run in each training subprocess: the project's ``train.py`` entry point
 TRAIN_CODE = "from sb3_bdqn.zoo import train_main; train_main()"
+#: Ways to run the training processes
+BACKENDS = ("local", "ray")
+#: The folder that holds the ``sb3_bdqn`` package (a source checkout's root, or site-packages when installed)
+PACKAGE_PARENT = Path(__file__).resolve().parent.parent
 
 
 @dataclass(frozen=True)
@@ -133,7 +150,7 @@ class RunSpec:
     :param eval_freq: the zoo's ``--eval-freq`` (steps; <= 0 disables evaluation)
     :param eval_episodes: the zoo's ``--eval-episodes``
     :param conf_file: hyperparameter file (``--conf-file``); None: the project's default (as ``train.py``)
-    :param run_dir: folder given to the zoo as ``-f``; the zoo writes ``run_dir/ALGO/ENVNAME_1/``
+    :param out: the sweep's output folder
     """
 
     algo: str
@@ -143,7 +160,22 @@ class RunSpec:
     eval_freq: int
     eval_episodes: int
     conf_file: Path | None
-    run_dir: Path
+    out: Path
+
+    @property
+    def name(self) -> str:
+        """The run's folder name, ``<TAG>_<seed + 1>``: the zoo's ``<ENV>_<run id>`` pattern (ids start at 1)."""
+        return f"{self.env.tag}_{self.seed + 1}"
+
+    @property
+    def run_dir(self) -> Path:
+        """Folder of the finished run, ``OUT/logs/<algo>/<TAG>_<K>`` (the zoo's layout)."""
+        return self.out / "logs" / self.algo / self.name
+
+    @property
+    def staging_dir(self) -> Path:
+        """``-f`` folder (and working directory) of the training process; the zoo writes ``<algo>/<ENV>_1/`` there."""
+        return self.out / "staging" / self.algo / self.name
 
     def command(self, num_threads: int, zoo_args: Sequence[str] = ()) -> list[str]:
         """
@@ -152,7 +184,7 @@ class RunSpec:
         :return: the training command line
         """
         cmd = [sys.executable, "-c", TRAIN_CODE, "--algo", self.algo, *self.env.zoo_args()]
-        cmd += ["--seed", str(self.seed), "-n", str(self.budget), "-f", str(self.run_dir)]
+        cmd += ["--seed", str(self.seed), "-n", str(self.budget), "-f", str(self.staging_dir)]
         cmd += ["--eval-freq", str(self.eval_freq), "--eval-episodes", str(self.eval_episodes)]
         cmd += ["--num-threads", str(num_threads), "--verbose", "0"]
         if self.conf_file is not None:
@@ -164,24 +196,29 @@ class RunSpec:
         """Whether the run left its marker (a rerun skips it)."""
         return (self.run_dir / MARKER).is_file()
 
-    def log_dir(self) -> Path | None:
-        """:return: the zoo's folder of this run (monitor, evaluations, model), or None before it exists"""
-        candidates = sorted(path.parent for path in self.run_dir.glob(f"{self.algo}/*/*.monitor.csv"))
+    def zoo_dir(self) -> Path | None:
+        """:return: the zoo's run folder inside the staging folder (monitor, evaluations, model), None before it exists"""
+        candidates = sorted(path.parent for path in self.staging_dir.glob(f"{self.algo}/*/*.monitor.csv"))
         return candidates[-1] if candidates else None
+
+    def log_dir(self) -> Path | None:
+        """:return: the folder with the run's logs: ``run_dir`` once finished, else the zoo's folder in staging"""
+        return self.run_dir if self.finished else self.zoo_dir()
 
 
 def preset_budget(algo: str, env_id: str, conf_file: Path | None) -> int:
     """
-    The ``n_timesteps`` of the preset the zoo will use (the budget when ``-n`` is not given).
+    The ``n_timesteps`` of the preset the zoo will use (the budget when ``-n`` is not given), from the section the
+    zoo picks (:func:`sb3_bdqn.zoo.preset_section`: the env id, else ``atari`` for Atari ids, else ``default``).
 
     :param algo: algorithm
     :param env_id: gymnasium id
     :param conf_file: hyperparameter file, None for the project's / zoo's default one
     :return: the budget in environment steps
     """
-    if conf_file is None:
-        from sb3_bdqn.zoo import default_conf_file
+    from sb3_bdqn.zoo import default_conf_file, preset_section
 
+    if conf_file is None:
         conf_file = default_conf_file(algo, env_id)
     if conf_file is None:
         import rl_zoo3
@@ -189,7 +226,7 @@ def preset_budget(algo: str, env_id: str, conf_file: Path | None) -> int:
         conf_file = Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
     with open(conf_file) as file:
         presets = yaml.safe_load(file) or {}
-    section = presets.get(env_id, presets.get("default", {}))
+    section = preset_section(presets, env_id, source=conf_file)
     if "n_timesteps" not in section:
         raise ValueError(f"{conf_file} has no n_timesteps for {env_id}: pass -n")
     return int(float(section["n_timesteps"]))
@@ -198,26 +235,6 @@ def preset_budget(algo: str, env_id: str, conf_file: Path | None) -> int:
 # ----------------------------------------------------------------------------------------------------------------------
 # Reading one run
 # ----------------------------------------------------------------------------------------------------------------------
-def load_monitor(log_dir: Path) -> dict[str, np.ndarray]:
-    """
-    Training episodes from the zoo's Monitor files (all of ``*.monitor.csv``, merged in wall-clock order).
-
-    :param log_dir: the zoo's run folder
-    :return: columns of the Monitor log (``r``, ``l``, ``t`` and the ``info_keywords``), plus ``steps``: the
-        environment step at which each episode ended (cumulative sum of ``l``)
-    """
-    import pandas as pd
-
-    frames = [pd.read_csv(path, skiprows=1) for path in sorted(log_dir.glob("*.monitor.csv"))]
-    frames = [frame for frame in frames if len(frame) > 0]
-    if not frames:
-        return {"r": np.zeros(0), "l": np.zeros(0), "t": np.zeros(0), "steps": np.zeros(0)}
-    data = pd.concat(frames).sort_values("t", kind="stable")
-    columns = {str(name): data[name].to_numpy() for name in data.columns}
-    columns["steps"] = np.cumsum(columns["l"])
-    return columns
-
-
 def load_evaluations(log_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """
     :param log_dir: the zoo's run folder
@@ -233,35 +250,37 @@ def load_evaluations(log_dir: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def run_metrics(run: RunSpec) -> dict[str, Any]:
     """
-    Per-run numbers for ``results.csv`` from the run's logs.
+    Per-run numbers for ``results.csv`` from the run's logs (the Monitor files read by SB3's ``load_results``).
 
-    :param run: a finished run
+    :param run: a run (finished, or failed: then what its staging folder holds)
     :return: a row of :data:`RESULT_COLUMNS` (wall clock and status excluded)
     """
+    from stable_baselines3.common.monitor import load_results
+
     from sb3_bdqn.envs.deep_sea_scoring import bad_episode_fraction, episodes_to_solve
 
     log_dir = run.log_dir()
     row: dict[str, Any] = dict(
         algo=run.algo, env=run.env.label, env_id=run.env.env_id, env_kwargs=json.dumps(run.env.kwargs), seed=run.seed
     )
-    row.update(budget=run.budget, run_dir=str(log_dir or run.run_dir))
+    row.update(budget=run.budget, run_dir=str(log_dir or run.staging_dir))
     if log_dir is None:
         return row
-    monitor = load_monitor(log_dir)
-    returns = monitor["r"]
+    monitor = load_results(str(log_dir))  # every *monitor.csv, in wall-clock order
+    returns = monitor["r"].to_numpy(dtype=np.float64)
     n_last = max(1, math.ceil(0.1 * len(returns)))
-    row.update(timesteps=int(monitor["steps"][-1]) if len(returns) else 0, episodes=len(returns))
+    row.update(timesteps=int(monitor["l"].sum()), episodes=len(returns))
     row["train_return_last10pct"] = float(returns[-n_last:].mean()) if len(returns) else math.nan
     _, eval_returns = load_evaluations(log_dir)
     if len(eval_returns):
         row.update(final_eval_mean=float(eval_returns[-1].mean()), final_eval_std=float(eval_returns[-1].std()))
     if "bad_episode" in monitor:
-        bad = monitor["bad_episode"]
+        bad = monitor["bad_episode"].to_numpy()
         row["episodes_to_solve_0.8"] = episodes_to_solve(bad, threshold=0.8)
         row["episodes_to_solve_0.9"] = episodes_to_solve(bad, threshold=0.9)
         row["bad_episode_fraction"] = float(bad_episode_fraction(bad)[-1]) if len(bad) else math.nan
     if "treasure" in monitor:
-        row["treasures"] = int(np.sum(monitor["treasure"]))
+        row["treasures"] = int(monitor["treasure"].sum())
     return row
 
 
@@ -278,12 +297,44 @@ def finished_row(run: RunSpec, status: str = "done") -> dict[str, Any]:
     }
 
 
+def subprocess_env(num_threads: int) -> dict[str, str]:
+    """
+    Environment of a training process: this one's, with ``num_threads`` OpenMP / MKL threads and, unless the package
+    is installed in a site-packages folder, the folder that holds ``sb3_bdqn`` first on ``PYTHONPATH`` (the process
+    runs in its run folder, where ``import sb3_bdqn`` would otherwise only work for an installed package).
+
+    :param num_threads: threads per training process
+    :return: the environment variables
+    """
+    env = {**os.environ, "OMP_NUM_THREADS": str(num_threads), "MKL_NUM_THREADS": str(num_threads)}
+    pythonpath = source_pythonpath()
+    if pythonpath is not None:
+        env["PYTHONPATH"] = pythonpath
+    return env
+
+
+def source_pythonpath() -> str | None:
+    """
+    :return: ``PYTHONPATH`` with :data:`PACKAGE_PARENT` prepended, or None when the package lives in a site-packages
+        folder (an installed package is importable anyway; putting site-packages on ``PYTHONPATH`` would move it
+        before the standard library)
+    """
+    site_dirs = {Path(path).resolve() for path in [*site.getsitepackages(), site.getusersitepackages()]}
+    if PACKAGE_PARENT in site_dirs:
+        return None
+    existing = os.environ.get("PYTHONPATH")
+    return str(PACKAGE_PARENT) + (os.pathsep + existing if existing else "")
+
+
 def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str, Any]:
     """
-    Train one run (unless it is finished) and return its row.
+    Train one run (unless it is finished) and return its row. The same function runs in a Ray task for
+    ``--backend ray``.
 
-    An unfinished run folder (crashed or interrupted before) is deleted first so that the zoo starts afresh.
-    The process's output goes to ``run_dir/train.log``.
+    Leftovers of an unfinished run (crashed or interrupted before) are deleted first so that the zoo starts
+    afresh. The process runs in the staging folder, its output goes to ``train.log``; when it succeeds, the zoo's run
+    folder becomes ``run_dir`` and everything else of the staging folder (``train.log``, relative ``-tb`` folders...)
+    moves into it.
 
     :param run: the run
     :param num_threads: torch threads (and ``OMP_NUM_THREADS``) of the training process
@@ -292,152 +343,100 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
     """
     if run.finished:
         return finished_row(run, status="done (skipped)")
-    if run.run_dir.exists():
-        shutil.rmtree(run.run_dir)
-    run.run_dir.mkdir(parents=True)
+    for folder in (run.staging_dir, run.run_dir):
+        if folder.exists():
+            shutil.rmtree(folder)
+    run.staging_dir.mkdir(parents=True)
     command = run.command(num_threads, zoo_args)
-    env = {**os.environ, "OMP_NUM_THREADS": str(num_threads), "MKL_NUM_THREADS": str(num_threads)}
     start = time.perf_counter()
-    with open(run.run_dir / "train.log", "w") as log:
+    log_path = run.staging_dir / "train.log"
+    with open(log_path, "w") as log:
         log.write(" ".join(command) + "\n")
         log.flush()
-        result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=run.run_dir, check=False)
+        env = subprocess_env(num_threads)
+        result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=run.staging_dir, check=False)
     wall_clock = time.perf_counter() - start
-    row = run_metrics(run)
-    row["wall_clock_s"] = wall_clock
-    if result.returncode != 0:
-        row["status"] = f"failed (exit {result.returncode}, see {run.run_dir / 'train.log'})"
+    zoo_dir = run.zoo_dir()
+    if result.returncode != 0 or zoo_dir is None:
+        row = {**run_metrics(run), "wall_clock_s": wall_clock}
+        row["status"] = f"failed (exit {result.returncode}, see {log_path})"
         return row
+    run.run_dir.parent.mkdir(parents=True, exist_ok=True)
+    zoo_dir.rename(run.run_dir)
+    for item in run.staging_dir.iterdir():
+        if item.name != run.algo or any(item.iterdir()):  # the zoo's emptied <algo>/ folder stays behind
+            item.rename(run.run_dir / item.name)
+    shutil.rmtree(run.staging_dir)
     (run.run_dir / MARKER).write_text(json.dumps(dict(wall_clock_s=wall_clock, command=command), indent=2))
-    row["status"] = "done"
-    return row
+    return {**run_metrics(run), "wall_clock_s": wall_clock, "status": "done"}
 
 
 # ----------------------------------------------------------------------------------------------------------------------
-# Learning curves
+# Backends
 # ----------------------------------------------------------------------------------------------------------------------
-def training_curve(monitor: dict[str, np.ndarray], grid: np.ndarray, key: str = "r") -> np.ndarray:
+def run_local(
+    runs: Sequence[RunSpec], num_threads: int, zoo_args: Sequence[str], jobs: int, on_row: Callable[[int, dict], None]
+) -> None:
     """
-    A training-episode quantity on a grid of environment steps: the mean over the last 5% of episodes
-    (at least one) ending at or before each grid point; NaN before the first episode.
+    Run the training processes on this machine, ``jobs`` at a time.
 
-    :param monitor: :func:`load_monitor` output
-    :param grid: environment steps
-    :param key: Monitor column (``r`` = return)
-    :return: values on ``grid``
+    :param runs: the runs
+    :param num_threads: torch threads per process
+    :param zoo_args: extra zoo flags
+    :param jobs: processes at a time
+    :param on_row: called with (index in ``runs``, row) as each run ends
     """
-    values, steps = monitor[key].astype(np.float64), monitor["steps"]
-    if values.size == 0:
-        return np.full(grid.shape, np.nan)
-    window = max(1, len(values) // 20)
-    cumulative = np.concatenate(([0.0], np.cumsum(values)))
-    ends = np.searchsorted(steps, grid, side="right")  # episodes ended at or before each grid point
-    starts = np.maximum(ends - window, 0)
-    counts = ends - starts
-    with np.errstate(invalid="ignore", divide="ignore"):
-        curve = (cumulative[ends] - cumulative[starts]) / counts
-    return np.where(counts > 0, curve, np.nan)
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(execute, run, num_threads, zoo_args): index for index, run in enumerate(runs)}
+        for future in as_completed(futures):
+            on_row(futures[future], future.result())
 
 
-def mean_and_interval(curves: np.ndarray, reps: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def run_ray(
+    runs: Sequence[RunSpec],
+    num_threads: int,
+    zoo_args: Sequence[str],
+    on_row: Callable[[int, dict], None],
+    address: str | None = None,
+    num_cpus: int | None = None,
+) -> None:
     """
-    Mean over seeds and 95% percentile-bootstrap interval (``scipy.stats.bootstrap``) at each point.
+    Run the training processes as Ray tasks: each task calls :func:`execute`, i.e. runs one training process exactly
+    as the local backend does (same command, same folders, same resume), and reserves ``num_threads`` CPUs.
 
-    :param curves: ``(n_seeds, n_points)``, NaN where a run has no value
-    :param reps: bootstrap resamples
-    :param seed: bootstrap random seed
-    :return: ``(mean, low, high)``; the interval is NaN where fewer than two seeds have a value
+    :param runs: the runs
+    :param num_threads: torch threads per process (= CPUs per task)
+    :param zoo_args: extra zoo flags
+    :param on_row: called with (index in ``runs``, row) as each run ends
+    :param address: a running Ray cluster (``ray.init(address)``; its nodes need this package installed and ``OUT``
+        on a shared filesystem); None starts a local Ray
+    :param num_cpus: CPUs of the local Ray (ignored with ``address``)
     """
-    from scipy import stats
+    try:
+        import ray
+    except ImportError as error:
+        raise SystemExit(f"--backend ray needs Ray: pip install 'sb3-bdqn[ray]' ({error})") from error
 
-    mean = np.full(curves.shape[1], np.nan)
-    low, high = mean.copy(), mean.copy()
-    finite = np.isfinite(curves).all(axis=0)
-    if finite.any():
-        mean[finite] = curves[:, finite].mean(axis=0)
-    if curves.shape[0] >= 2 and finite.any():
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # degenerate (constant) points
-            result = stats.bootstrap(
-                (curves[:, finite],), np.mean, axis=0, n_resamples=reps, confidence_level=0.95, method="percentile", rng=seed
-            )
-        low[finite], high[finite] = result.confidence_interval.low, result.confidence_interval.high
-        constant = np.ptp(curves[:, finite], axis=0) == 0
-        low[np.flatnonzero(finite)[constant]] = high[np.flatnonzero(finite)[constant]] = mean[finite][constant]
-    return mean, low, high
-
-
-def plot_env(env: EnvSpec, runs: Sequence[RunSpec], path: Path, points: int = 100, reps: int = 1000) -> None:
-    """
-    One PNG per environment: training return, evaluation return and (DeepSea) the running bad-episode fraction,
-    each as the mean over seeds with a 95% bootstrap band, against environment steps.
-
-    :param env: the environment
-    :param runs: its finished runs (all algorithms)
-    :param path: output PNG
-    :param points: grid points of the training curves
-    :param reps: bootstrap resamples
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from sb3_bdqn.envs.deep_sea_scoring import bad_episode_fraction
-
-    budget = max(run.budget for run in runs)
-    grid = np.linspace(budget / points, budget, points)
-    algos = sorted({run.algo for run in runs})
-    logs = {id(run): run.log_dir() for run in runs}
-    monitors = {id(run): load_monitor(log) for run in runs if (log := logs[id(run)]) is not None}
-    deep_sea = any("bad_episode" in monitor for monitor in monitors.values())
-    n_panels = 3 if deep_sea else 2
-    fig, axes = plt.subplots(1, n_panels, figsize=(5 * n_panels, 3.8))
-    for color, algo in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], algos, strict=False):
-        algo_runs = [run for run in runs if run.algo == algo and id(run) in monitors]
-        if not algo_runs:
-            continue
-        label = f"{algo} ({len(algo_runs)} seeds)"
-        panels: list[tuple[np.ndarray, np.ndarray]] = [
-            (grid, np.stack([training_curve(monitors[id(run)], grid) for run in algo_runs]))
-        ]
-        evals = [load_evaluations(log) for run in algo_runs if (log := logs[id(run)]) is not None]
-        n_evals = min((len(steps) for steps, _ in evals), default=0)
-        eval_curves = np.stack([returns[:n_evals].mean(axis=1) if n_evals else np.zeros(0) for _, returns in evals])
-        panels.append((evals[0][0][:n_evals] if n_evals else np.zeros(0), eval_curves))
-        if deep_sea:
-            fractions = []
-            for run in algo_runs:
-                monitor = monitors[id(run)]
-                fraction = bad_episode_fraction(monitor.get("bad_episode", np.ones(len(monitor["r"]))))
-                fractions.append(_value_at(monitor["steps"], fraction, grid))
-            panels.append((grid, np.stack(fractions)))
-        for axis, (x, curves) in zip(axes, panels, strict=False):
-            if x.size == 0:
-                continue
-            mean, low, high = mean_and_interval(curves, reps)
-            axis.plot(x, mean, color=color, label=label)
-            axis.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
-    titles = ["training return (last 5% of episodes)", "evaluation return (EvalCallback)", "running bad-episode fraction"]
-    for axis, title in zip(axes, titles, strict=False):
-        axis.set_title(title, fontsize=10)
-        axis.set_xlabel("environment steps")
-        axis.grid(alpha=0.3)
-    if deep_sea:
-        for threshold in (0.8, 0.9):
-            axes[2].axhline(threshold, color="grey", linestyle="--", linewidth=0.8)
-        axes[2].set_ylim(-0.02, 1.02)
-    axes[0].legend(fontsize=8)
-    fig.suptitle(f"{env.label}: mean over seeds, 95% bootstrap interval", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def _value_at(steps: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Last value recorded at or before each grid step (NaN before the first)."""
-    index = np.searchsorted(steps, grid, side="right") - 1
-    return np.where(index >= 0, values[np.maximum(index, 0)] if values.size else np.nan, np.nan)
+    pythonpath = source_pythonpath()
+    # Workers import sb3_bdqn to run `execute`: give them the checkout when the package is not installed
+    runtime_env = {"env_vars": {"PYTHONPATH": pythonpath}} if pythonpath is not None else None
+    if address is not None:
+        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+    else:
+        ray.init(num_cpus=num_cpus, runtime_env=runtime_env, include_dashboard=False, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=num_threads, max_retries=0)(execute)
+        pending = {task.remote(run, num_threads, list(zoo_args)): index for index, run in enumerate(runs)}
+        while pending:
+            [ready], _ = ray.wait(list(pending), num_returns=1)
+            index = pending.pop(ready)
+            try:
+                row = ray.get(ready)
+            except Exception as error:  # a worker or node died: report the run as failed, keep the sweep going
+                row = {**run_metrics(runs[index]), "status": f"failed (ray: {type(error).__name__}: {error})"[:300]}
+            on_row(index, row)
+    finally:
+        ray.shutdown()
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -492,8 +491,11 @@ def _median_episodes(values: Sequence[Any]) -> str:
 def write_summary(rows: Sequence[dict[str, Any]], envs: Sequence[EnvSpec], path: Path, reps: int) -> None:
     """
     Markdown summary: per environment, IQM with 95% stratified-bootstrap CIs over seeds of the final evaluation
-    return and of the last-10% training return (and the DeepSea scores); then the IQM across environments of the
-    scores min/max-normalised per environment (over all runs of that environment).
+    return and of the last-10% training return, and the DeepSea scores.
+
+    These are the numbers the zoo's plotting scripts do not print: ``plot_from_file --rliable`` draws rliable's
+    IQM / CIs (and aggregates across environments) as figures only, and ``all_plots``' table gives the mean and
+    standard error of the last evaluation.
 
     :param rows: rows of ``results.csv`` (finished runs)
     :param envs: the environments, in sweep order
@@ -505,7 +507,8 @@ def write_summary(rows: Sequence[dict[str, Any]], envs: Sequence[EnvSpec], path:
     data = pd.DataFrame([row for row in rows if str(row.get("status", "")).startswith("done")], columns=RESULT_COLUMNS)
     lines = ["# Benchmark summary", ""]
     lines += [f"{len(data)} finished runs. IQM = interquartile mean over seeds; [a, b] = 95% stratified-bootstrap CI"]
-    lines += [f"(rliable, {reps} resamples). Training return: mean over the last 10% of training episodes.", ""]
+    lines += [f"(rliable, {reps} resamples). Training return: mean over the last 10% of training episodes."]
+    lines += ["Curves and aggregate plots: the zoo's plotting scripts on logs/ (README, Comparisons).", ""]
     metrics = (("final_eval_mean", "final eval return"), ("train_return_last10pct", "training return (last 10%)"))
     for env in envs:
         table = data[data["env"] == env.label]
@@ -536,44 +539,12 @@ def write_summary(rows: Sequence[dict[str, Any]], envs: Sequence[EnvSpec], path:
                 cells.append(_fmt(float(part["bad_episode_fraction"].mean())))
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-    lines += _aggregate_lines(data, envs, reps)
     path.write_text("\n".join(lines) + "\n")
 
 
 def _scores(table: Any, algo: str, column: str) -> np.ndarray:
     values = table.loc[table["algo"] == algo, column].dropna().to_numpy(dtype=np.float64)
     return values.reshape(-1, 1)
-
-
-def _aggregate_lines(data: Any, envs: Sequence[EnvSpec], reps: int) -> list[str]:
-    """IQM across environments of per-environment min/max-normalised scores (seeds present in every env only)."""
-    labels = [env.label for env in envs if (data["env"] == env.label).any()]
-    if len(labels) < 2:
-        return []
-    lines = ["## Aggregate over environments", ""]
-    lines += ["Scores normalised per environment to [0, 1] by the min and max over all runs of that environment.", ""]
-    lines += ["| metric | " + " | ".join(sorted(data["algo"].unique())) + " |", "|" + "---|" * (1 + data["algo"].nunique())]
-    for column, name in (("final_eval_mean", "final eval return"), ("train_return_last10pct", "training return")):
-        normalised = data[["algo", "env", "seed", column]].dropna().copy()
-        for label in labels:
-            mask = normalised["env"] == label
-            low, high = normalised.loc[mask, column].min(), normalised.loc[mask, column].max()
-            normalised.loc[mask, column] = 0.0 if high == low else (normalised.loc[mask, column] - low) / (high - low)
-        scores = {}
-        for algo in sorted(data["algo"].unique()):
-            part = normalised[normalised["algo"] == algo].pivot_table(index="seed", columns="env", values=column)
-            part = part.reindex(columns=labels).dropna()  # seeds finished in every environment
-            if len(part):
-                scores[algo] = part.to_numpy(dtype=np.float64)
-        estimates = iqm_with_ci(scores, reps) if scores else {}
-        cells = [
-            f"{_fmt(estimates[a][0])} [{_fmt(estimates[a][1])}, {_fmt(estimates[a][2])}] (n={len(scores[a])})"
-            if a in estimates
-            else "-"
-            for a in sorted(data["algo"].unique())
-        ]
-        lines.append(f"| normalised {name} | " + " | ".join(cells) + " |")
-    return [*lines, ""]
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
@@ -589,6 +560,20 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
 # ----------------------------------------------------------------------------------------------------------------------
 # Command line
 # ----------------------------------------------------------------------------------------------------------------------
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"seeds must be >= 0 (the zoo's --seed), got {text}")
+    return value
+
+
 def make_parser() -> argparse.ArgumentParser:
     """:return: the harness's argument parser"""
     parser = argparse.ArgumentParser(
@@ -600,7 +585,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--envs", nargs="+", default=["CartPole-v1"], help="environments, ID or ID@key=value,... (e.g. DeepSea-v0@size=10)"
     )
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--seeds", nargs="+", type=_seed, default=[0, 1, 2])
     parser.add_argument("-n", "--n-timesteps", nargs="+", type=int, default=None, help="budget: one value or one per env")
     parser.add_argument("--eval-freq", type=int, default=None, help="evaluation period in steps (default: budget / 10)")
     parser.add_argument("--eval-episodes", type=int, default=5)
@@ -608,10 +593,23 @@ def make_parser() -> argparse.ArgumentParser:
         "--conf-dir", type=Path, default=None, help="folder with {algo}.yml presets (default: those of train.py)"
     )
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
-    parser.add_argument("--jobs", type=int, default=1, help="training processes at a time")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch threads per training process")
-    parser.add_argument("--curve-points", type=int, default=100, help="grid points of the training curves")
-    parser.add_argument("--bootstrap-reps", type=int, default=2000, help="bootstrap resamples (curves and rliable)")
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="where the training processes run: 'local' (this machine, --jobs at a time) or 'ray' (Ray tasks)",
+    )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help="with --backend ray: address of a running Ray cluster (default: start a local Ray with --jobs x "
+        "--num-threads CPUs)",
+    )
+    parser.add_argument(
+        "--jobs", type=_positive_int, default=1, help="training processes at a time (local backend and local Ray)"
+    )
+    parser.add_argument("--num-threads", type=_positive_int, default=1, help="torch threads per training process")
+    parser.add_argument("--bootstrap-reps", type=_positive_int, default=2000, help="bootstrap resamples of the summary")
     parser.add_argument("--analyze-only", action="store_true", help="do not train: summarise the finished runs")
     return parser
 
@@ -627,6 +625,7 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
     budgets = args.n_timesteps
     if budgets is not None and len(budgets) not in (1, len(envs)):
         raise SystemExit(f"-n takes one value or one per env ({len(envs)}), got {len(budgets)}")
+    out = args.out.resolve()
     runs = []
     for index, env in enumerate(envs):
         for seed in args.seeds:
@@ -642,14 +641,13 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
                 else:
                     budget = budgets[0] if len(budgets) == 1 else budgets[index]
                 eval_freq = args.eval_freq if args.eval_freq is not None else max(1, budget // 10)
-                run_dir = (args.out / "logs" / algo / env.tag / f"seed_{seed}").resolve()
-                runs.append(RunSpec(algo, env, seed, budget, eval_freq, args.eval_episodes, conf_file, run_dir))
+                runs.append(RunSpec(algo, env, seed, budget, eval_freq, args.eval_episodes, conf_file, out))
     return runs
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """
-    Run the sweep, then write ``results.csv``, ``curves_<env>.png`` and ``summary.md`` in ``--out``.
+    Run the sweep, then write ``results.csv`` and ``summary.md`` in ``--out``.
 
     :param argv: arguments (default ``sys.argv[1:]``); those after a lone ``--`` go to the zoo
     :return: exit status (1 when a run failed)
@@ -661,7 +659,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "--" in argv:
         split = argv.index("--")
         argv, zoo_args = argv[:split], argv[split + 1 :]
-    args = make_parser().parse_args(argv)
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    if args.ray_address is not None and args.backend != "ray":
+        parser.error(f"--ray-address needs --backend ray (got --backend {args.backend})")
     args.out.mkdir(parents=True, exist_ok=True)
     runs = plan(args)
     envs = list(dict.fromkeys(run.env for run in runs))
@@ -671,30 +672,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows = [finished_row(run) for run in runs if run.finished]
     else:
         n_skip = sum(run.finished for run in runs)
+        finished: dict[int, dict[str, Any]] = {}
         with tqdm(total=len(runs), desc=f"sweep ({n_skip} finished before)", unit="run") as progress:
-            with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-                futures = {pool.submit(execute, run, args.num_threads, zoo_args): index for index, run in enumerate(runs)}
-                finished: dict[int, dict[str, Any]] = {}
-                for future in as_completed(futures):
-                    run, row = runs[futures[future]], future.result()
-                    finished[futures[future]] = row
-                    progress.set_postfix_str(f"{run.algo} {run.env.label} seed {run.seed}: {row['status'][:20]}")
-                    progress.update()
+
+            def on_row(index: int, row: dict[str, Any]) -> None:
+                finished[index] = row
+                run = runs[index]
+                progress.set_postfix_str(f"{run.algo} {run.env.label} seed {run.seed}: {row['status'][:20]}")
+                progress.update()
+
+            if args.backend == "ray":
+                run_ray(runs, args.num_threads, zoo_args, on_row, args.ray_address, args.jobs * args.num_threads)
+            else:
+                run_local(runs, args.num_threads, zoo_args, args.jobs, on_row)
         rows = [finished[index] for index in range(len(runs))]  # in plan order
 
     write_csv(rows, args.out / "results.csv")
-    done = {(row["algo"], row["env"], row["seed"]) for row in rows if str(row.get("status", "")).startswith("done")}
-    n_plots = 0
-    for env in envs:
-        env_runs = [run for run in runs if run.env == env and (run.algo, env.label, run.seed) in done]
-        if env_runs:
-            plot_env(env, env_runs, args.out / f"curves_{env.tag}.png", args.curve_points, args.bootstrap_reps)
-            n_plots += 1
     write_summary(rows, envs, args.out / "summary.md", args.bootstrap_reps)
     failed = [row for row in rows if not str(row.get("status", "")).startswith("done")]
     for row in failed:
         print(f"{row['algo']} {row['env']} seed {row['seed']}: {row['status']}", file=sys.stderr)
-    print(f"wrote {args.out / 'results.csv'}, {args.out / 'summary.md'} and {n_plots} curve PNG(s)")
+    print(f"wrote {args.out / 'results.csv'} and {args.out / 'summary.md'}; runs in {args.out / 'logs'}")
     return 1 if failed else 0
 
 

@@ -1,8 +1,14 @@
-"""The comparison harness (sb3_bdqn.benchmark) end to end on a miniature sweep: 2 algorithms, DeepSea size 5, 1 seed."""
+"""The comparison harness (sb3_bdqn.benchmark) end to end on miniature sweeps (DeepSea size 5, 300 steps per run)."""
 
 from __future__ import annotations
 
 import os
+import pickle
+import runpy
+import shutil
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +22,46 @@ pytest.importorskip("matplotlib")
 from sb3_bdqn import benchmark
 
 ROOT = Path(__file__).resolve().parent.parent
+CONF_DIR = str(ROOT / "benchmarks" / "hyperparams")
+ZOO_OVERRIDES = ["--", "-params", "learning_starts:100", "target_update_interval:50"]
+
+# A `sitecustomize` that removes the editable install's import hook: child processes then see a source checkout
+# without `pip install` (sb3_bdqn importable only through PYTHONPATH), as in a fresh clone.
+HIDE_INSTALL = """
+import sys
+sys.meta_path[:] = [f for f in sys.meta_path if not getattr(f, "__module__", "").startswith("__editable__")]
+sys.path[:] = [p for p in sys.path if "__editable__" not in p]
+"""
+
+
+def sweep_args(out: Path, algos: list[str], seeds: list[int], *extra: str) -> list[str]:
+    args = ["--algos", *algos, "--envs", "DeepSea-v0@size=5", "--seeds", *map(str, seeds), "-n", "300"]
+    args += ["--eval-freq", "100", "--eval-episodes", "2", "--conf-dir", CONF_DIR, "--out", str(out)]
+    return [*args, "--bootstrap-reps", "100", *extra, *ZOO_OVERRIDES]
+
+
+def hide_install(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    folder = tmp_path / "no_install"
+    folder.mkdir()
+    (folder / "sitecustomize.py").write_text(HIDE_INSTALL)
+    monkeypatch.setenv("PYTHONPATH", str(folder))
+    probe = subprocess.run([sys.executable, "-c", "import sb3_bdqn"], cwd=tmp_path, capture_output=True, env=os.environ)
+    assert probe.returncode != 0  # the simulation works: outside the checkout, sb3_bdqn is not importable
+
+
+def zoo_plot(module: str, *args: str, cwd: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``python -m rl_zoo3.plots.<module> ARGS`` in this process (saves an interpreter start), headless."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # plt.show() is then a no-op
+    import matplotlib.pyplot as plt
+
+    monkeypatch.chdir(cwd)
+    monkeypatch.setattr(sys, "argv", [module, *args])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "FigureCanvasAgg is non-interactive", rliable's normalisation notice
+        runpy.run_module(f"rl_zoo3.plots.{module}", run_name="__main__")
+    plt.close("all")
 
 
 def test_env_spec_parsing() -> None:
@@ -28,47 +74,107 @@ def test_env_spec_parsing() -> None:
     assert benchmark.EnvSpec.parse("MinAtar/Breakout-v1").tag == "MinAtar-Breakout-v1"
 
 
-def test_miniature_sweep(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    # The training subprocesses import sb3_bdqn from the source tree
-    monkeypatch.setenv("PYTHONPATH", str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+def test_preset_budget_uses_the_zoos_sections() -> None:
+    # env id section, else `atari` for Atari ids (the zoo's ExperimentManager.is_atari), else `default`
+    assert benchmark.preset_budget("bdqn", "CartPole-v1", None) == 50_000
+    assert benchmark.preset_budget("bdqn", "PongNoFrameskip-v4", None) == 10_000_000
+    assert benchmark.preset_budget("dqn", "PongNoFrameskip-v4", None) == 10_000_000  # the zoo's dqn.yml
+    assert benchmark.preset_budget("bdqn", "MountainCar-v0", None) == 1_000_000
+    assert benchmark.preset_budget("dqn", "MinAtar/Breakout-v1", None) == 100_000  # the project's dqn.yml
+    with pytest.raises(ValueError, match="no 'default' section"):
+        benchmark.preset_budget("bdqn", "CartPole-v1", ROOT / "benchmarks" / "hyperparams" / "bdqn.yml")
+    with pytest.raises(ValueError, match="not registered"):
+        benchmark.preset_budget("bdqn", "NoSuchEnv-v0", None)
+
+
+def test_miniature_sweep_from_a_source_checkout_and_zoo_plots(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    hide_install(tmp_path, monkeypatch)
     out = tmp_path / "bench"
-    args = ["--algos", "bdqn", "dqn", "--envs", "DeepSea-v0@size=5", "--seeds", "0", "-n", "300"]
-    args += ["--eval-freq", "100", "--eval-episodes", "2", "--conf-dir", str(ROOT / "benchmarks" / "hyperparams")]
-    args += ["--out", str(out), "--bootstrap-reps", "100", "--", "-params", "learning_starts:100", "target_update_interval:50"]
+    args = sweep_args(out, ["bdqn", "dqn"], [0, 1], "--jobs", "2")
     assert benchmark.main(args) == 0
 
     results = pd.read_csv(out / "results.csv")
-    assert sorted(results["algo"]) == ["bdqn", "dqn"]
+    assert sorted(results["algo"]) == ["bdqn", "bdqn", "dqn", "dqn"]
     assert set(results["env"]) == {"DeepSea-v0@size=5"}
+    assert results["status"].eq("done").all()
     assert (results["budget"] == 300).all()
     assert (results["timesteps"] == 300).all()  # 60 episodes of 5 steps, all in the Monitor log
     assert (results["episodes"] == 60).all()
-    assert results["status"].eq("done").all()
     assert results["final_eval_mean"].notna().all()
     # DeepSea columns from the Monitor's info_keywords (monitor_kwargs of the presets)
     assert results["bad_episode_fraction"].between(0, 1).all()
     assert results["treasures"].notna().all()
-    for log_dir in results["run_dir"]:
-        monitor = pd.read_csv(Path(log_dir) / "0.monitor.csv", skiprows=1)
+    # The zoo's layout: OUT/logs/<algo>/<TAG>_<seed + 1>/, with the zoo's files, the log and the marker
+    expected = {out.resolve() / "logs" / algo / f"DeepSea-v0_size5_{seed + 1}" for algo in ("bdqn", "dqn") for seed in (0, 1)}
+    assert {Path(path) for path in results["run_dir"]} == expected
+    for run_dir in expected:
+        monitor = pd.read_csv(run_dir / "0.monitor.csv", skiprows=1)
         assert {"bad_episode", "treasure"} <= set(monitor.columns)
-        assert (Path(log_dir) / "evaluations.npz").is_file()
-
-    png = out / "curves_DeepSea-v0_size5.png"
-    assert png.is_file() and png.stat().st_size > 1000
+        for name in ("evaluations.npz", "DeepSea-v0.zip", "DeepSea-v0/config.yml", "train.log", benchmark.MARKER):
+            assert (run_dir / name).is_file(), name
+    assert not (out / "staging").exists() or not any((out / "staging").rglob("*.csv"))
     summary = (out / "summary.md").read_text()
     assert "## DeepSea-v0@size=5" in summary
-    assert "| bdqn | 1 | 300 |" in summary and "| dqn | 1 | 300 |" in summary
+    assert "| bdqn | 2 | 300 |" in summary and "| dqn | 2 | 300 |" in summary
     assert "episodes to solve @0.8" in summary
 
+    # The zoo's plotting scripts find the runs (README, "Comparisons")
+    zoo_plot("all_plots", "-a", "bdqn", "dqn", "-e", "DeepSea-v0_size5", "-f", "logs", "--no-display", "-o", "plots",
+             "--no-million", cwd=out, monkeypatch=monkeypatch)  # fmt: skip
+    table = capsys.readouterr().out
+    assert "BDQN" in table and "DQN" in table and "DeepSea-v0_size5" in table
+    with open(out / "plots.pkl", "rb") as file:
+        curves = pickle.load(file)["DeepSea-v0_size5"]
+    for algo in ("BDQN", "DQN"):
+        assert len(curves[f"{algo}-logs"]["last_evals"]) == 2  # both seeds
+        np.testing.assert_array_equal(curves[f"{algo}-logs"]["timesteps"], [100, 200, 300])
+    zoo_plot("plot_from_file", "-i", "plots", "--rliable", "--iqm", "--versus", "-o", "final.png", "--format", "png",
+             "--no-million", cwd=out, monkeypatch=monkeypatch)  # fmt: skip
+    assert (out / "final.png").stat().st_size > 1000
+
     # A rerun skips the finished runs (and keeps their logs)
-    monitor_files = sorted(out.glob("logs/*/*/seed_0/*/*/0.monitor.csv"))
-    assert len(monitor_files) == 2
+    monitor_files = sorted(out.glob("logs/*/*/0.monitor.csv"))
+    assert len(monitor_files) == 4
     mtimes = [path.stat().st_mtime_ns for path in monitor_files]
     assert benchmark.main(args) == 0
     rerun = pd.read_csv(out / "results.csv")
     assert rerun["status"].eq("done (skipped)").all()
     assert [path.stat().st_mtime_ns for path in monitor_files] == mtimes
     pd.testing.assert_series_equal(rerun["wall_clock_s"], results["wall_clock_s"])
+
+
+@pytest.mark.parametrize("bad", [["--jobs", "0"], ["--seeds", "-1"], ["--backend", "slurm"], ["--ray-address", "x"]])
+def test_bad_arguments_name_the_parameter(bad: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        benchmark.main(["--algos", "dqn", "--envs", "DeepSea-v0", *bad])
+    error = capsys.readouterr().err
+    assert bad[0] in error
+    if bad[0] == "--backend":
+        assert "local" in error and "ray" in error
+
+
+def test_ray_backend_matches_local_and_resumes(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    assert benchmark.main(sweep_args(local, ["dqn"], [0])) == 0
+    seed_0, seed_1 = benchmark.plan(benchmark.make_parser().parse_args(sweep_args(remote, ["dqn"], [0, 1])[:-4]))
+    # seed 0: leftovers of an interrupted run (trained again from scratch); seed 1: a finished run (skipped)
+    (seed_0.staging_dir / "dqn" / "DeepSea-v0_1").mkdir(parents=True)
+    seed_0.run_dir.mkdir(parents=True)
+    (seed_0.run_dir / "0.monitor.csv").write_text("stale")
+    shutil.copytree(local / "logs" / "dqn" / "DeepSea-v0_size5_1", seed_1.run_dir)
+    mtime = (seed_1.run_dir / "0.monitor.csv").stat().st_mtime_ns
+    # a local Ray with 1 CPU (--jobs 1 x --num-threads 1); each task runs execute(), the local backend's function
+    assert benchmark.main(sweep_args(remote, ["dqn"], [0, 1], "--backend", "ray")) == 0
+    on_ray, on_local = pd.read_csv(remote / "results.csv"), pd.read_csv(local / "results.csv")
+    assert list(on_ray["status"]) == ["done", "done (skipped)"]
+    assert seed_0.finished and not seed_0.staging_dir.exists()
+    assert (seed_1.run_dir / "0.monitor.csv").stat().st_mtime_ns == mtime
+    # same command, same seed: the same results as the local backend (wall clock and folders aside)
+    columns = [column for column in benchmark.RESULT_COLUMNS if column not in ("wall_clock_s", "status", "run_dir")]
+    pd.testing.assert_frame_equal(on_ray[columns].iloc[:1], on_local[columns])
 
 
 def test_iqm_intervals_are_reproducible() -> None:
