@@ -1,0 +1,452 @@
+"""
+Successor Uncertainties (SU): Janz, Hron, Mazur, Hofmann, Hernandez-Lobato & Tschiatschek, "Successor Uncertainties:
+Exploration and Uncertainty in Temporal Difference Learning", NeurIPS 2019 (https://arxiv.org/abs/1810.06530).
+"""
+
+import math
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule, TrainFreq, TrainFrequencyUnit
+from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+from torch.nn import functional as F
+
+from sb3_bdqn import blr
+from sb3_bdqn.callbacks import crossed_multiple
+from sb3_bdqn.su_policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, random_argmax
+
+SelfSU = TypeVar("SelfSU", bound="SU")
+
+
+def thompson_probabilities(successor_features: th.Tensor, weight_draws: th.Tensor) -> th.Tensor:
+    """
+    Monte-Carlo estimate of ``pi_hat(a | s) = P(a = argmax_a' psi(s, a')^T w~)``, ``w~`` a posterior draw.
+
+    Each draw scores every row with the same weights (a joint draw of the whole Q-function, as when acting), ties
+    broken at random.
+
+    :param successor_features: psi(s, a), shape (N, |A|, d)
+    :param weight_draws: K draws of w~, shape (K, d)
+    :return: Probabilities, shape (N, |A|)
+    """
+    values = th.einsum("nad,kd->kna", successor_features, weight_draws)
+    choices = random_argmax(values)
+    n_actions = successor_features.shape[1]
+    return F.one_hot(choices, n_actions).to(successor_features.dtype).mean(dim=0)
+
+
+def expected_sarsa_targets(
+    reward_features: th.Tensor,
+    rewards: th.Tensor,
+    next_successor_features: th.Tensor,
+    next_probabilities: th.Tensor,
+    next_weights: th.Tensor,
+    dones: th.Tensor,
+    gamma: float,
+) -> tuple[th.Tensor, th.Tensor]:
+    """
+    The TD targets of SU, following the Thompson policy at s' (expected SARSA), not the greedy one.
+
+    ``psi_bar = sum_a' pi_hat(a' | s') psi(s', a')``; successor features ``phi(s, a) + gamma (1 - d) psi_bar``;
+    Q-values ``r + gamma (1 - d) psi_bar^T w``.
+
+    :param reward_features: phi(s, a) of the taken actions, shape (N, d)
+    :param rewards: r, shape (N, 1)
+    :param next_successor_features: psi(s', a'), shape (N, |A|, d)
+    :param next_probabilities: pi_hat(a' | s'), shape (N, |A|)
+    :param next_weights: w used for the Q target, shape (d,)
+    :param dones: 1 where s' is terminal, shape (N, 1)
+    :param gamma: Discount factor
+    :return: ``(successor_targets, q_targets)``, shapes (N, d) and (N, 1)
+    """
+    expected_next = (next_probabilities.unsqueeze(-1) * next_successor_features).sum(dim=1)
+    bootstrap = gamma * (1 - dones)
+    return reward_features + bootstrap * expected_next, rewards + bootstrap * (expected_next @ next_weights).unsqueeze(-1)
+
+
+class SU(OffPolicyAlgorithm):
+    """
+    Successor Uncertainties (SU): Thompson sampling of a Q-function ``psi(s, a)^T w~`` built from successor features
+    psi and one reward-weight vector w with a Bayesian linear regression (BLR) posterior.
+    Paper: Janz et al., NeurIPS 2019 (https://arxiv.org/abs/1810.06530); code: github.com/DavidJanz/
+    successor_uncertainties_tabular and .../successor_uncertainties_atari.
+
+    Model (see :class:`~sb3_bdqn.su_policies.SUNetwork`): reward features ``phi(s, a)`` with ``r ~ phi^T w``, successor
+    features ``psi(s, a) ~ E[sum_t gamma^t phi(s_t, a_t)]`` and ``Q = psi^T w``. The BLR of observed rewards on phi
+    (prior ``N(0, prior_variance I)``, noise ``noise_variance``, float64, updated at every environment step with phi
+    as computed when acting) gives ``Sigma``; as in both of the authors' code bases, the mean of the draws is the
+    SGD-trained w and the BLR supplies ``Sigma`` only: ``w~_i = w + eps_i``, ``eps_i ~ N(0, Sigma)``, one draw per
+    environment, redrawn when its episode ends (and/or every ``sample_interval`` steps). Losses, one optimizer step
+    on their sum: ``MSE(phi^T w, r)``; ``Huber(psi(s, a), phi(s, a) + gamma (1 - d) sum_a' pi_hat(a'|s') psi_tgt(s', a'))``;
+    ``Huber(psi^T w, r + gamma (1 - d) (sum_a' pi_hat psi_tgt)^T w_tgt)``, where ``pi_hat(a'|s')`` is the probability that
+    a' is greedy under a posterior draw, estimated from ``n_policy_samples`` draws (so psi follows the exploration
+    policy, as the paper requires). The defaults are the authors' tabular Deep Sea settings (``specs/deepsea_su.json``
+    and the code it runs), unless said otherwise.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0).
+        Adam 1e-3 in the authors' tabular code.
+    :param buffer_size: size of the replay buffer (10,000 in the authors' tabular code)
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts (0: the
+        authors' tabular agent acts by Thompson sampling and trains from the first episode; before ``learning_starts``
+        SB3 acts uniformly at random)
+    :param batch_size: Minibatch size for each gradient update (100 in the authors' tabular code)
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1) default 1 for hard update
+    :param gamma: the discount factor (1 in the authors' tabular Deep Sea runs)
+    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
+        like ``(5, "step")`` or ``(2, "episode")``. ``(1, "episode")`` in the authors' tabular code; SB3 allows episode
+        units with one environment only: use steps with a VecEnv of several.
+    :param gradient_steps: How many gradient steps to do after each rollout (40 per episode in the authors' tabular
+        code). ``-1`` means as many gradient steps as steps done in the environment during the rollout.
+    :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
+        If ``None``, it will be automatically selected.
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+        at a cost of more complexity.
+    :param target_update_interval: update the target network every ``target_update_interval`` environment steps
+        (1 by default: the authors' tabular code has no target network; syncing at every step is the closest,
+        the target then only stays fixed during one rollout's gradient steps. 10,000 in their Atari code).
+    :param sample_interval: also redraw every environment's Thompson noise every ``sample_interval`` environment
+        steps (None, the default: never; the authors' Atari code uses 250, without episode-end draws)
+    :param resample_on_episode_end: redraw an environment's Thompson noise when its episode ends (the authors'
+        tabular code: one draw per episode)
+    :param prior_variance: prior variance of every component of w (1 in the authors' Deep Sea spec, ``prior``)
+    :param noise_variance: noise variance of the rewards in the BLR (5 in the authors' Deep Sea spec, ``policy_arg``)
+    :param covariance_scale: factor on ``Sigma`` when drawing (1 in the paper); 0 acts greedily on ``psi^T w``
+    :param n_policy_samples: number K of posterior draws estimating ``pi_hat`` in the TD targets (20 in the authors'
+        tabular code, 100 in their Atari code)
+    :param max_grad_norm: The maximum value for the gradient clipping (None, the default: no clipping, as in the
+        authors' tabular code; 10 in their Atari code)
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation (``reward_features_dim`` d = 20
+        as in the authors' Deep Sea spec, ``net_arch``, ``phi_net_arch``, ``psi_init``: see
+        :class:`~sb3_bdqn.su_policies.SUPolicy`)
+    :param verbose: the verbosity level: 0 no output, 1 info, 2 debug
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    su_net: SUNetwork
+    su_net_target: SUNetwork
+    q_net: SUQNetwork
+    q_net_target: SUQNetwork
+    policy: SUPolicy
+
+    def __init__(
+        self,
+        policy: str | type[SUPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 10_000,
+        learning_starts: int = 0,
+        batch_size: int = 100,
+        tau: float = 1.0,
+        gamma: float = 1.0,
+        train_freq: int | tuple[int, str] = (1, "episode"),
+        gradient_steps: int = 40,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        target_update_interval: int = 1,
+        sample_interval: int | None = None,
+        resample_on_episode_end: bool = True,
+        prior_variance: float = 1.0,
+        noise_variance: float = 5.0,
+        covariance_scale: float = 1.0,
+        n_policy_samples: int = 20,
+        max_grad_norm: float | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        for name, value in (
+            ("batch_size", batch_size),
+            ("target_update_interval", target_update_interval),
+            ("n_policy_samples", n_policy_samples),
+            *([("sample_interval", sample_interval)] if sample_interval is not None else []),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if sample_interval is None and not resample_on_episode_end:
+            raise ValueError(
+                "the Thompson draw would never change: set resample_on_episode_end=True or sample_interval to a positive "
+                "integer (got sample_interval=None and resample_on_episode_end=False)"
+            )
+        for variance_name, variance in (("prior_variance", prior_variance), ("noise_variance", noise_variance)):
+            if isinstance(variance, bool) or not (
+                isinstance(variance, int | float) and math.isfinite(variance) and variance > 0
+            ):
+                raise ValueError(f"{variance_name} must be a finite positive float, got {variance!r}")
+        if not (isinstance(covariance_scale, int | float) and math.isfinite(covariance_scale) and covariance_scale >= 0):
+            raise ValueError(f"covariance_scale must be a finite float >= 0, got {covariance_scale!r}")
+        if not (0.0 <= gamma <= 1.0):
+            raise ValueError(f"gamma must lie in [0, 1], got {gamma!r}")
+
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=None,  # Thompson sampling explores
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            supported_action_spaces=(spaces.Discrete,),
+            support_multi_env=True,
+        )
+
+        self.target_update_interval = target_update_interval
+        self.sample_interval = sample_interval
+        self.resample_on_episode_end = resample_on_episode_end
+        self.prior_variance = prior_variance
+        self.noise_variance = noise_variance
+        self.covariance_scale = covariance_scale
+        self.n_policy_samples = n_policy_samples
+        self.max_grad_norm = max_grad_norm
+        # For updating the target network with multiple envs:
+        self._n_calls = 0
+        # Schedule counter, pickled with the model: Thompson draws made, one per environment redrawn
+        self.n_thompson_resamples = 0
+        self._action_pairs: list[th.Tensor] = []
+
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        assert isinstance(self.train_freq, TrainFreq)  # converted by the parent
+        if self.train_freq.unit == TrainFrequencyUnit.EPISODE and self.n_envs > 1:
+            raise ValueError(
+                f"train_freq={tuple(self.train_freq)} counts episodes, which SB3 allows with one environment only "
+                f"(got {self.n_envs}): pass train_freq as (k, 'step') or an int"
+            )
+        self._create_aliases()
+        # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996
+        self.batch_norm_stats: list[th.Tensor] = get_parameters_by_name(self.su_net, ["running_"])
+        self.batch_norm_stats_target: list[th.Tensor] = get_parameters_by_name(self.su_net_target, ["running_"])
+        self.policy.posterior.reset(self.prior_variance, self.n_envs, self.covariance_scale)
+
+    def _create_aliases(self) -> None:
+        self.su_net = self.policy.su_net
+        self.su_net_target = self.policy.su_net_target
+        self.q_net = self.policy.q_net
+        self.q_net_target = self.policy.q_net_target
+
+    def _on_step(self) -> None:
+        """Update the target network every ``target_update_interval`` steps."""
+        self._n_calls += 1
+        # Account for multiple environments: each call to step() corresponds to n_envs transitions
+        if self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
+            polyak_update(self.su_net.parameters(), self.su_net_target.parameters(), self.tau)
+            polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Thompson sampling: environment i acts greedily on ``psi^T (w + eps_i)``, its own draw.
+        Before ``learning_starts`` the actions are uniformly random, as in SB3's off-policy warm-up.
+        """
+        if self.num_timesteps < learning_starts:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        assert self._last_obs is not None, "self._last_obs was not set"
+        obs, _ = self.policy.obs_to_tensor(self._last_obs)
+        with th.no_grad():
+            actions, mean_actions = self.policy.thompson_actions(obs, self.policy.posterior.thompson_noise)
+        self._action_pairs.append(actions != mean_actions)  # counted in bulk: no device sync per step
+        action = actions.cpu().numpy()
+        return action, action
+
+    def observe_rewards(
+        self, observations: np.ndarray | dict[str, np.ndarray], actions: np.ndarray, rewards: np.ndarray
+    ) -> None:
+        """
+        Add ``(phi(s, a), r)`` of the last environment step to the BLR statistics, phi as computed now (when acting).
+
+        :param observations: s, the observations the actions were taken in (one row per environment)
+        :param actions: a, shape (n_envs,)
+        :param rewards: r, shape (n_envs,)
+        """
+        obs, _ = self.policy.obs_to_tensor(observations)
+        action_tensor = th.as_tensor(np.asarray(actions).reshape(-1), device=self.device).long()
+        with th.no_grad():
+            phi, _ = self.su_net.features(obs)
+        taken = phi[th.arange(phi.shape[0], device=self.device), action_tensor]
+        reward_tensor = th.as_tensor(np.asarray(rewards, dtype=np.float64).reshape(-1), device=self.device)
+        self.policy.posterior.statistics().update(taken, th.zeros_like(action_tensor), reward_tensor)
+
+    def resample_weights(self, indices: list[int] | None = None) -> None:
+        """
+        Refresh ``Sigma`` from the statistics and redraw the Thompson noise, one draw per environment.
+
+        :param indices: redraw only the noise of these environments (default: all)
+        """
+        posterior = self.policy.posterior
+        if posterior.n_samples != self.n_envs:
+            # Loaded with another number of environments: one Thompson draw per environment
+            posterior.thompson_noise = th.zeros(self.n_envs, posterior.features_dim, device=self.device)
+            indices = None
+        posterior.refresh(self.prior_variance, self.noise_variance)
+        posterior.resample(indices=indices, covariance_scale=self.covariance_scale)
+        self.n_thompson_resamples += self.n_envs if indices is None else len(indices)
+
+    def pop_disagreement_rate(self) -> float | None:
+        """Fraction of the Thompson actions that differed from the mean-greedy action since the last call."""
+        if not self._action_pairs:
+            return None
+        rate = th.cat(self._action_pairs).float().mean().item()
+        self._action_pairs = []
+        return rate
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """One optimizer step per gradient step on the sum of SU's reward, successor-feature and Q losses."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        posterior = self.policy.posterior
+        reward_losses, successor_losses, q_losses, entropies = [], [], [], []
+        for _ in range(gradient_steps):
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            rows = th.arange(batch_size, device=self.device)
+            actions = data.actions.long().reshape(-1)
+            phi, psi = self.su_net.features(data.observations)
+            phi_taken, psi_taken = phi[rows, actions], psi[rows, actions]
+            weights = self.su_net.reward_weights
+            with th.no_grad():
+                next_psi = self.su_net_target.successor_features(data.next_observations)
+                target_weights = self.su_net_target.reward_weights
+                draws = target_weights + posterior.draw_noise(self.n_policy_samples, self.covariance_scale).to(weights.dtype)
+                probabilities = thompson_probabilities(next_psi, draws)
+                # phi enters the successor-feature target detached, as in the authors' tabular code.
+                successor_targets, q_targets = expected_sarsa_targets(
+                    phi_taken.detach(), data.rewards, next_psi, probabilities, target_weights, data.dones, self.gamma
+                )
+                entropies.append(-(probabilities * probabilities.clamp_min(1e-12).log()).sum(dim=1).mean().item())
+            reward_loss = F.mse_loss(phi_taken @ weights, data.rewards.reshape(-1))
+            successor_loss = F.smooth_l1_loss(psi_taken, successor_targets)
+            q_loss = F.smooth_l1_loss((psi_taken @ weights).unsqueeze(-1), q_targets)
+            loss = reward_loss + successor_loss + q_loss
+            reward_losses.append(reward_loss.item())
+            successor_losses.append(successor_loss.item())
+            q_losses.append(q_loss.item())
+
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            if self.max_grad_norm is not None:
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+            self.policy.optimizer.step()
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/reward_loss", np.mean(reward_losses))
+        self.logger.record("train/successor_loss", np.mean(successor_losses))
+        self.logger.record("train/q_loss", np.mean(q_losses))
+        self.logger.record("train/loss", np.mean(reward_losses) + np.mean(successor_losses) + np.mean(q_losses))
+        self.logger.record("train/policy_entropy", np.mean(entropies))
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        """Install :class:`SUPosteriorCallback` before the user's callbacks."""
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        callbacks = [SUPosteriorCallback(), callback]
+        if progress_bar:
+            callbacks.append(ProgressBarCallback())
+        combined = CallbackList(callbacks)
+        combined.init_callback(self)
+        return combined
+
+    def learn(
+        self: SelfSU,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "SU",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfSU:
+        if self.policy.posterior.n_samples != self.n_envs:
+            self.resample_weights()
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "su_net", "su_net_target", "q_net", "q_net_target", "_action_pairs"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], []
+
+
+class SUPosteriorCallback(BaseCallback):
+    """
+    SU's schedules, keyed to ``model.num_timesteps`` (so they continue across ``learn(reset_num_timesteps=False)``
+    and save/load). At every environment step: add ``(phi(s, a), r)`` to the BLR statistics, then redraw the
+    Thompson noise of every environment if ``model.sample_interval`` was crossed, else (with
+    ``model.resample_on_episode_end``) of each environment whose episode just ended. It runs before the transition is
+    stored, when ``model._last_obs`` is still s, and before a draw, so the draw after the last step of an episode
+    already knows that step's reward. Logs the Thompson/mean disagreement and the prior's share of the precision.
+    """
+
+    model: SU
+
+    def _on_step(self) -> bool:
+        model = self.model
+        assert model._last_obs is not None
+        model.observe_rewards(model._last_obs, self.locals["buffer_actions"], self.locals["rewards"])
+        if model.sample_interval is not None and crossed_multiple(self.num_timesteps, model.n_envs, model.sample_interval):
+            model.resample_weights()
+        elif model.resample_on_episode_end:
+            ended = np.flatnonzero(self.locals["dones"])
+            if ended.size > 0:
+                model.resample_weights(indices=ended.tolist())
+        return True
+
+    def _on_rollout_end(self) -> None:
+        rate = self.model.pop_disagreement_rate()
+        if rate is not None:
+            self.logger.record("rollout/thompson_disagreement", rate)
+        posterior = self.model.policy.posterior
+        share = blr.prior_share(posterior.statistics(), self.model.prior_variance, self.model.noise_variance)
+        self.logger.record("posterior/prior_share", share.item())
+        self.logger.record("posterior/n_observations", int(posterior.counts.item()))
+        self.logger.record("posterior/n_resamples", self.model.n_thompson_resamples)

@@ -1,0 +1,518 @@
+"""
+Policies of Successor Uncertainties (SU): reward features phi(s, a), successor features psi(s, a) and one
+reward-weight vector w on a shared torso, plus the Bayesian linear regression (BLR) state of w.
+
+``Q(s, a) = psi(s, a)^T w``; a Thompson draw ``w~ = w + eps``, ``eps ~ N(0, Sigma)``, gives ``psi^T w~``, a Q-function
+whose errors are correlated across states and actions (``Cov = psi Sigma psi'^T``), which is what makes SU explore deeply.
+"""
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    CombinedExtractor,
+    FlattenExtractor,
+    NatureCNN,
+    create_mlp,
+)
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+from sb3_bdqn import blr
+
+
+def random_argmax(values: th.Tensor) -> th.Tensor:
+    """
+    Argmax over the last dimension with ties broken uniformly at random.
+
+    SU's successor features start equal for every action (``psi_init``), so plain ``argmax`` would always pick
+    action 0 there; the authors break ties with tiny random noise, this breaks only (near-)exact ties.
+
+    :param values: Values, shape (..., |A|)
+    :return: Indices, shape (...)
+    """
+    best = values.max(dim=-1, keepdim=True).values
+    ties = values >= best - 1e-6 * (1.0 + best.abs())
+    return (ties * th.rand_like(values, dtype=th.float32) + ties).argmax(dim=-1)
+
+
+class SUNetwork(BasePolicy):
+    """
+    One SU network: a torso h(s) (features extractor, then an optional MLP), the heads phi and psi, and the weights w.
+
+    - ``phi(s, a) = ReLU(MLP(h(s)))`` reshaped to (|A|, d): non-negative reward features, with |Xavier| weights
+      as in the authors' tabular code (``r(s, a) ~ phi(s, a)^T w``);
+    - ``psi(s, a) = Linear(h(s))`` reshaped to (|A|, d), no bias: successor features; ``psi_init`` fills its
+      weights with a constant (1 in the authors' tabular code, so that on one-hot states every unvisited
+      ``(s, a)`` keeps ``psi = 1`` and a large posterior variance of Q);
+    - ``w`` (d,), initialised to zero as in the authors' code.
+
+    :param observation_space: Observation space
+    :param action_space: Action space
+    :param features_extractor: Features extractor
+    :param features_dim: Output dimension of the features extractor
+    :param net_arch: Hidden layer sizes of the shared torso after the extractor (may be empty)
+    :param phi_net_arch: Hidden layer sizes of the phi head
+    :param reward_features_dim: d, the size of phi(s, a), psi(s, a) and w
+    :param psi_init: Constant for the weights of the psi layer, or None for torch's default initialisation
+    :param activation_fn: Activation function
+    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    """
+
+    action_space: spaces.Discrete
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        features_extractor: BaseFeaturesExtractor,
+        features_dim: int,
+        net_arch: list[int],
+        phi_net_arch: list[int],
+        reward_features_dim: int,
+        psi_init: float | None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        normalize_images: bool = True,
+    ) -> None:
+        super().__init__(
+            observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
+        )
+        if reward_features_dim <= 0 or any(int(units) <= 0 for units in phi_net_arch):
+            raise ValueError(
+                f"SU needs positive layer sizes: got reward_features_dim={reward_features_dim} and phi_net_arch={phi_net_arch}"
+            )
+        self.net_arch = net_arch
+        self.phi_net_arch = phi_net_arch
+        self.reward_features_dim = reward_features_dim
+        self.psi_init = psi_init
+        self.activation_fn = activation_fn
+        self.features_dim = features_dim
+        self.n_actions = int(action_space.n)
+        if features_dim <= 0 or any(int(units) <= 0 for units in net_arch):
+            raise ValueError(
+                f"the SU torso needs positive layer sizes: got features_dim={features_dim} and net_arch={net_arch}"
+            )
+        torso_dim = net_arch[-1] if net_arch else features_dim
+        # Like DQN's torso, every hidden layer (the last included) is followed by the activation.
+        torso_layers = create_mlp(features_dim, net_arch[-1], net_arch[:-1], activation_fn) if net_arch else []
+        self.torso = nn.Sequential(*torso_layers, activation_fn()) if net_arch else nn.Identity()
+        width = self.n_actions * reward_features_dim
+        self.phi_net = nn.Sequential(*create_mlp(torso_dim, width, phi_net_arch, activation_fn), nn.ReLU())
+        for layer in self.phi_net:
+            if isinstance(layer, nn.Linear):
+                nn.init.xavier_normal_(layer.weight)
+                layer.weight.data.abs_()
+        self.psi_net = nn.Linear(torso_dim, width, bias=False)
+        if psi_init is not None:
+            nn.init.constant_(self.psi_net.weight, psi_init)
+        self.reward_weights = nn.Parameter(th.zeros(reward_features_dim))
+
+    def features(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+        """
+        :param obs: Observation
+        :return: ``(phi, psi)``, each of shape (N, |A|, d), from one pass of the torso
+        """
+        hidden = self.torso(self.extract_features(obs, self.features_extractor))
+        shape = (-1, self.n_actions, self.reward_features_dim)
+        return self.phi_net(hidden).view(shape), self.psi_net(hidden).view(shape)
+
+    def successor_features(self, obs: PyTorchObs) -> th.Tensor:
+        """:return: psi(s, a) for every action, shape (N, |A|, d)"""
+        return self.psi_net(self.torso(self.extract_features(obs, self.features_extractor))).view(
+            -1, self.n_actions, self.reward_features_dim
+        )
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """:return: ``Q(s, a) = psi(s, a)^T w``, shape (N, |A|)"""
+        return self.successor_features(obs) @ self.reward_weights
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        return self(observation).argmax(dim=1).reshape(-1)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                net_arch=self.net_arch,
+                phi_net_arch=self.phi_net_arch,
+                reward_features_dim=self.reward_features_dim,
+                psi_init=self.psi_init,
+                features_dim=self.features_dim,
+                activation_fn=self.activation_fn,
+                features_extractor=self.features_extractor,
+            )
+        )
+        return data
+
+
+class SUPosterior(nn.Module):
+    """
+    BLR state of w: a plain holder of tensors, all registered buffers (``.to(device)``, saved in ``policy.pth``).
+
+    - ``gram`` (1, d, d), ``feature_target`` (1, d), float64, ``counts`` (1,): the sufficient statistics
+      ``sum phi phi^T``, ``sum phi r`` and n of the observed rewards, one "action" of :class:`blr.BLRStatistics`;
+    - ``precision_cholesky`` (1, d, d), float64: Cholesky factor of ``Sigma^-1`` at the last draw;
+    - ``thompson_noise`` (n, d): ``eps_i ~ N(0, covariance_scale * Sigma)`` of each environment's draw
+      ``w~_i = w + eps_i`` (the noise, not the draw, is held: the draw follows w as it trains, as in the
+      authors' code).
+
+    :param features_dim: d
+    """
+
+    gram: th.Tensor
+    feature_target: th.Tensor
+    counts: th.Tensor
+    precision_cholesky: th.Tensor
+    thompson_noise: th.Tensor
+
+    def __init__(self, features_dim: int) -> None:
+        super().__init__()
+        self.features_dim = features_dim
+        stats = blr.BLRStatistics(1, features_dim)
+        self.register_buffer("gram", stats.gram)
+        self.register_buffer("feature_target", stats.feature_target)
+        self.register_buffer("counts", stats.counts)
+        self.register_buffer("precision_cholesky", blr.prior_cholesky(1, features_dim, 1.0))
+        self.register_buffer("thompson_noise", th.zeros(1, features_dim))
+
+    @property
+    def n_samples(self) -> int:
+        return self.thompson_noise.shape[0]
+
+    def statistics(self) -> blr.BLRStatistics:
+        """A :class:`blr.BLRStatistics` whose accumulators are this module's buffers (updates land in them)."""
+        # Built on demand, not cached: ``.to(device)`` and loading replace the buffer tensors.
+        stats = blr.BLRStatistics(1, self.features_dim, device=self.gram.device)
+        stats.gram, stats.feature_target, stats.counts = self.gram, self.feature_target, self.counts
+        return stats
+
+    def reset(self, prior_variance: float, n_samples: int, covariance_scale: float) -> None:
+        """Forget all observations: the prior ``N(0, prior_variance I)``, and ``n_samples`` fresh draws from it."""
+        self.gram.zero_()
+        self.feature_target.zero_()
+        self.counts.zero_()
+        self.precision_cholesky = blr.prior_cholesky(1, self.features_dim, prior_variance, self.gram.device)
+        self.thompson_noise = th.zeros(n_samples, self.features_dim, device=self.gram.device)
+        self.resample(covariance_scale=covariance_scale)
+
+    def refresh(self, prior_variance: float, noise_variance: float) -> th.Tensor:
+        """
+        Recompute ``precision_cholesky`` from the statistics.
+
+        :return: the BLR mean of w (float64, shape (d,)), for diagnostics: acting uses the trained w
+        """
+        mean, chol = blr.posterior(self.statistics(), prior_variance, noise_variance)
+        self.precision_cholesky.copy_(chol)
+        return mean[0]
+
+    def draw_noise(self, n_samples: int, covariance_scale: float) -> th.Tensor:
+        """``n_samples`` draws of ``eps ~ N(0, covariance_scale * Sigma)``, float64, shape (n_samples, d)."""
+        zero = th.zeros(1, self.features_dim, dtype=th.float64, device=self.precision_cholesky.device)
+        return blr.sample_weights(zero, self.precision_cholesky, n_samples, covariance_scale)[:, 0]
+
+    def resample(self, indices: list[int] | None = None, covariance_scale: float = 1.0) -> None:
+        """
+        Redraw the Thompson noise of every environment, or of ``indices`` only.
+
+        :param indices: environments to redraw (default: all)
+        :param covariance_scale: Factor on the posterior covariance
+        """
+        rows = list(range(self.n_samples)) if indices is None else indices
+        self.thompson_noise[rows] = self.draw_noise(len(rows), covariance_scale).to(self.thompson_noise.dtype)
+
+    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
+        # The number of draws follows n_envs, which may differ between save and load: adopt the saved shape.
+        saved = state_dict.get(prefix + "thompson_noise")
+        if saved is not None and saved.shape != self.thompson_noise.shape:
+            self.thompson_noise = th.empty_like(saved, device=self.thompson_noise.device)
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+class SUQNetwork(BasePolicy):
+    """
+    SB3 ``QNetwork``'s interface over an :class:`SUNetwork`: ``Q(s) = psi(s, .)^T w``, shape (N, |A|).
+
+    It holds the policy's own module (not a copy), so code written for DQN's ``q_net`` sees the trained parameters.
+
+    :param su_net: The SU network
+    """
+
+    action_space: spaces.Discrete
+
+    def __init__(self, su_net: SUNetwork) -> None:
+        super().__init__(
+            su_net.observation_space,
+            su_net.action_space,
+            features_extractor=su_net.features_extractor,
+            normalize_images=su_net.normalize_images,
+        )
+        self.su_net = su_net
+        self.features_dim = su_net.features_dim
+        self.net_arch = su_net.net_arch
+        self.activation_fn = su_net.activation_fn
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        :param obs: Observation
+        :return: The estimated Q-Value for each action.
+        """
+        return self.su_net(obs)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        return self(observation).argmax(dim=1).reshape(-1)
+
+
+class SUPolicy(BasePolicy):
+    """
+    Policy of SU: online and target :class:`SUNetwork` and the posterior of w.
+
+    The optimizer covers the online network (torso, phi, psi and w). ``deterministic=True`` acts greedily on
+    ``psi^T w`` (the mean), ``deterministic=False`` greedily on the first Thompson draw ``psi^T (w + eps_0)``.
+
+    :param observation_space: Observation space
+    :param action_space: Action space
+    :param lr_schedule: Learning rate schedule (could be constant)
+    :param net_arch: Hidden layer sizes of the shared torso after the features extractor (default: none, phi and
+        psi read the extractor's output, as in the authors' tabular code where both read the one-hot state)
+    :param phi_net_arch: Hidden layer sizes of the phi head (default: ``[reward_features_dim]``, the authors' tabular
+        ``state -> ReLU(d) -> ReLU(d |A|)``)
+    :param reward_features_dim: d (20 in the authors' Deep Sea settings)
+    :param psi_init: Constant initial weight of the psi layer (1 in the authors' tabular code), None for torch's default
+    :param activation_fn: Activation function
+    :param features_extractor_class: Features extractor to use.
+    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
+    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
+    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    """
+
+    su_net: SUNetwork
+    su_net_target: SUNetwork
+    posterior: SUPosterior
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        net_arch: list[int] | None = None,
+        phi_net_arch: list[int] | None = None,
+        reward_features_dim: int = 20,
+        psi_init: float | None = 1.0,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class,
+            features_extractor_kwargs,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            normalize_images=normalize_images,
+        )
+        self.net_arch = [] if net_arch is None else net_arch
+        self.phi_net_arch = [reward_features_dim] if phi_net_arch is None else phi_net_arch
+        self.activation_fn = activation_fn
+        self.net_args = {
+            "observation_space": self.observation_space,
+            "action_space": self.action_space,
+            "net_arch": self.net_arch,
+            "phi_net_arch": self.phi_net_arch,
+            "reward_features_dim": reward_features_dim,
+            "psi_init": psi_init,
+            "activation_fn": self.activation_fn,
+            "normalize_images": normalize_images,
+        }
+        self._build(lr_schedule)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        self.su_net = self.make_su_net()
+        self.su_net_target = self.make_su_net()
+        self.su_net_target.load_state_dict(self.su_net.state_dict())
+        self.su_net_target.set_training_mode(False)
+        self.posterior = SUPosterior(self.su_net.reward_features_dim).to(self.device)
+        # A tuple is not registered as a submodule, so the state dict (the file format) keeps one copy of each tensor.
+        self._q_networks = (SUQNetwork(self.su_net), SUQNetwork(self.su_net_target))
+        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            self.su_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+
+    @property
+    def q_net(self) -> SUQNetwork:
+        """Online Q-network ``psi^T w`` (what ``predict(deterministic=True)`` uses)."""
+        return self._q_networks[0]
+
+    @property
+    def q_net_target(self) -> SUQNetwork:
+        """Target Q-network ``psi_target^T w_target``."""
+        return self._q_networks[1]
+
+    def make_su_net(self) -> SUNetwork:
+        # Make sure we always have separate networks for features extractors etc
+        net_args = self._update_features_extractor(self.net_args, features_extractor=None)
+        return SUNetwork(**net_args).to(self.device)
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        return self._predict(obs, deterministic=deterministic)
+
+    def _predict(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        """Greedy actions on the mean ``psi^T w`` (``deterministic``) or on the first Thompson draw, for every row."""
+        if deterministic:
+            return self.su_net(obs).argmax(dim=1).reshape(-1)
+        return self.thompson_actions(obs, self.posterior.thompson_noise[:1])[0]
+
+    def thompson_actions(self, obs: PyTorchObs, noise: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        Greedy actions on ``psi^T (w + eps)``, ties broken at random, and on the mean ``psi^T w``, from one pass.
+
+        :param obs: Observations, N rows
+        :param noise: eps, shape (1, d) shared by every row, or (N, d): row i acts on ``w + noise[i]``
+        :return: ``(thompson_actions, mean_actions)``, shape (N,)
+        """
+        psi = self.su_net.successor_features(obs)
+        weights = self.su_net.reward_weights
+        sampled = (psi @ (weights + noise).unsqueeze(-1)).squeeze(-1)
+        return random_argmax(sampled), (psi @ weights).argmax(dim=1)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                net_arch=self.net_args["net_arch"],
+                phi_net_arch=self.net_args["phi_net_arch"],
+                reward_features_dim=self.net_args["reward_features_dim"],
+                psi_init=self.net_args["psi_init"],
+                activation_fn=self.net_args["activation_fn"],
+                lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
+                optimizer_class=self.optimizer_class,
+                optimizer_kwargs=self.optimizer_kwargs,
+                features_extractor_class=self.features_extractor_class,
+                features_extractor_kwargs=self.features_extractor_kwargs,
+            )
+        )
+        return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        """
+        Put the policy in either training or evaluation mode.
+
+        :param mode: if true, set to training mode, else set to evaluation mode
+        """
+        self.su_net.set_training_mode(mode)
+        self.training = mode
+
+
+MlpPolicy = SUPolicy
+
+
+class CnnPolicy(SUPolicy):
+    """
+    Policy class for SU when using images as input: the Nature CNN, and torch's default init of psi
+    (a constant ``psi_init`` suits one-hot states, not 512 CNN features).
+
+    :param observation_space: Observation space
+    :param action_space: Action space
+    :param lr_schedule: Learning rate schedule (could be constant)
+    :param net_arch: Hidden layer sizes of the shared torso after the features extractor
+    :param phi_net_arch: Hidden layer sizes of the phi head
+    :param reward_features_dim: d
+    :param psi_init: Constant initial weight of the psi layer, None for torch's default
+    :param activation_fn: Activation function
+    :param features_extractor_class: Features extractor to use.
+    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
+    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
+    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        net_arch: list[int] | None = None,
+        phi_net_arch: list[int] | None = None,
+        reward_features_dim: int = 20,
+        psi_init: float | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch,
+            phi_net_arch,
+            reward_features_dim,
+            psi_init,
+            activation_fn,
+            features_extractor_class,
+            features_extractor_kwargs,
+            normalize_images,
+            optimizer_class,
+            optimizer_kwargs,
+        )
+
+
+class MultiInputPolicy(SUPolicy):
+    """
+    Policy class for SU when using dict observations as input.
+
+    :param observation_space: Observation space
+    :param action_space: Action space
+    :param lr_schedule: Learning rate schedule (could be constant)
+    :param net_arch: Hidden layer sizes of the shared torso after the features extractor
+    :param phi_net_arch: Hidden layer sizes of the phi head
+    :param reward_features_dim: d
+    :param psi_init: Constant initial weight of the psi layer, None for torch's default
+    :param activation_fn: Activation function
+    :param features_extractor_class: Features extractor to use.
+    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
+    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
+    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        net_arch: list[int] | None = None,
+        phi_net_arch: list[int] | None = None,
+        reward_features_dim: int = 20,
+        psi_init: float | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch,
+            phi_net_arch,
+            reward_features_dim,
+            psi_init,
+            activation_fn,
+            features_extractor_class,
+            features_extractor_kwargs,
+            normalize_images,
+            optimizer_class,
+            optimizer_kwargs,
+        )

@@ -1,0 +1,420 @@
+"""Successor Uncertainties (issue 8): posterior, expected-SARSA targets, schedules, save/load, VecEnv, learning."""
+
+import math
+from copy import deepcopy
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv, SimpleMultiObsEnv
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_bdqn import SU
+from sb3_bdqn.envs import DeepSea
+from sb3_bdqn.su import expected_sarsa_targets, thompson_probabilities
+from sb3_bdqn.su_policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUPolicy, SUQNetwork, random_argmax
+
+SMALL = dict(
+    buffer_size=2_000,
+    batch_size=16,
+    train_freq=4,
+    gradient_steps=1,
+    n_policy_samples=8,
+    policy_kwargs=dict(net_arch=[16], reward_features_dim=8),
+)
+
+
+def small_model(env="CartPole-v1", **kwargs) -> SU:
+    return SU("MlpPolicy", env, **{**SMALL, **kwargs})
+
+
+def test_public_api_and_paper_defaults():
+    assert SU.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
+    model = SU("MlpPolicy", DeepSea(size=5))
+    # the authors' tabular Deep Sea settings
+    assert (model.prior_variance, model.noise_variance, model.gamma) == (1.0, 5.0, 1.0)
+    assert (model.batch_size, model.buffer_size, model.learning_rate, model.gradient_steps) == (100, 10_000, 1e-3, 40)
+    assert (model.train_freq.frequency, model.train_freq.unit.value) == (1, "episode")
+    assert model.n_policy_samples == 20 and model.resample_on_episode_end and model.sample_interval is None
+    policy = model.policy
+    assert policy.su_net.reward_features_dim == 20 and policy.posterior.thompson_noise.shape == (1, 20)
+    assert isinstance(policy.optimizer, th.optim.Adam)
+    # one optimizer over the online network, w included; the posterior holds buffers only
+    assert {id(p) for group in policy.optimizer.param_groups for p in group["params"]} == {
+        id(p) for p in policy.su_net.parameters()
+    }
+    assert any(p is policy.su_net.reward_weights for p in policy.su_net.parameters())
+    assert list(policy.posterior.parameters()) == []
+    buffers = {name for name, _ in policy.named_buffers()}
+    assert {
+        f"posterior.{name}" for name in ("gram", "feature_target", "counts", "precision_cholesky", "thompson_noise")
+    } <= buffers
+    assert policy.posterior.precision_cholesky.dtype == th.float64 and policy.posterior.gram.dtype == th.float64
+    # the authors' initialisation: non-negative phi weights, psi weights 1, w 0
+    assert all((layer.weight >= 0).all() for layer in policy.su_net.phi_net if isinstance(layer, th.nn.Linear))
+    assert (policy.su_net.psi_net.weight == 1).all() and (policy.su_net.reward_weights == 0).all()
+
+
+def test_q_net_surface():
+    model = small_model(seed=0)
+    model.learn(200)
+    policy = model.policy
+    assert isinstance(model.q_net, SUQNetwork) and model.q_net.su_net is policy.su_net
+    assert model.q_net_target.su_net is policy.su_net_target
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(7)]))
+    with th.no_grad():
+        psi = policy.su_net.successor_features(obs)
+        assert th.allclose(model.q_net(obs), psi @ policy.su_net.reward_weights)
+        target_psi = policy.su_net_target.successor_features(obs)
+        assert th.allclose(model.q_net_target(obs), target_psi @ policy.su_net_target.reward_weights)
+    np.testing.assert_array_equal(model.q_net._predict(obs).numpy(), model.predict(obs.numpy(), deterministic=True)[0])
+    assert not any(key.startswith("q_net") for key in policy.state_dict())
+
+
+def test_posterior_matches_numpy_closed_form():
+    """Sigma^-1 = I / s_p^2 + Phi^T Phi / s_n^2 and mu = Sigma Phi^T r / s_n^2 over every step, phi(s, a) of the taken a."""
+    # no gradient step (learning_starts beyond the run), so phi at acting time equals phi now
+    model = small_model(IdentityEnv(4, ep_length=7), learning_starts=10**6, prior_variance=0.7, noise_variance=2.5, seed=0)
+    model.learn(60)
+    buffer, posterior = model.replay_buffer, model.policy.posterior
+    assert buffer is not None and int(posterior.counts) == 60
+    obs, _ = model.policy.obs_to_tensor(buffer.observations[:60, 0].reshape(-1))
+    with th.no_grad():
+        phi, _ = model.su_net.features(obs)
+    features = phi[th.arange(60), th.as_tensor(buffer.actions[:60, 0, 0]).long()].double().numpy()
+    rewards = buffer.rewards[:60, 0].astype(np.float64)
+    assert 0 < rewards.sum() < 60  # both reward values occur
+    precision = np.eye(8) / 0.7 + features.T @ features / 2.5
+    covariance = np.linalg.inv(precision)
+    mean = covariance @ features.T @ rewards / 2.5
+    blr_mean = posterior.refresh(0.7, 2.5).numpy()
+    chol = posterior.precision_cholesky[0].numpy()
+    # float64 algebra; the tolerance is that of phi itself, computed in float32 one step at a time when acting
+    np.testing.assert_allclose(chol @ chol.T, precision, rtol=1e-6)
+    np.testing.assert_allclose(blr_mean, mean, rtol=1e-5, atol=1e-7)
+    # draws of eps have covariance Sigma (5 sigma of the Monte-Carlo error on each entry)
+    draws = posterior.draw_noise(40_000, covariance_scale=1.0).numpy()
+    np.testing.assert_allclose(np.cov(draws.T), covariance, atol=5 * np.sqrt(2 / 40_000) * np.abs(covariance).max())
+    np.testing.assert_allclose(
+        posterior.draw_noise(40_000, covariance_scale=0.25).numpy().std(axis=0), 0.5 * np.sqrt(np.diag(covariance)), rtol=0.03
+    )
+
+
+def test_thompson_probabilities_hand_computed():
+    psi = th.tensor(
+        [
+            [[1.0, 0.0], [0.0, 1.0]],  # Q = (w0, w1)
+            [[1.0, 1.0], [0.0, 0.0]],  # Q = (w0 + w1, 0)
+            [[2.0, 0.0], [0.0, 1.0]],  # Q = (2 w0, w1)
+        ]
+    )
+    draws = th.tensor([[1.0, 0.0], [0.0, 1.0], [2.0, 1.0], [0.0, 3.0]])
+    # row 0: argmax 0, 1, 0, 1; row 1: sums 1, 1, 3, 3 > 0; row 2: (2, 0), (0, 1), (4, 1), (0, 3) -> 0, 1, 0, 1
+    expected = th.tensor([[0.5, 0.5], [1.0, 0.0], [0.5, 0.5]])
+    assert th.equal(thompson_probabilities(psi, draws), expected)
+    # exact ties (psi equal for both actions, as at an unvisited one-hot state) are broken uniformly
+    th.manual_seed(0)
+    tied = thompson_probabilities(th.ones(1, 2, 2), th.randn(4_000, 2))
+    assert abs(float(tied[0, 0]) - 0.5) < 0.03
+    assert set(random_argmax(th.tensor([[1.0, 3.0, 3.0]]).expand(200, 3)).tolist()) == {1, 2}
+
+
+def test_expected_sarsa_targets_hand_computed():
+    phi = th.tensor([[1.0, 2.0], [0.5, 0.0]])
+    rewards = th.tensor([[1.0], [-1.0]])
+    next_psi = th.tensor([[[1.0, 0.0], [3.0, 4.0]], [[2.0, 2.0], [0.0, 6.0]]])
+    probabilities = th.tensor([[0.25, 0.75], [1.0, 0.0]])
+    weights = th.tensor([0.5, -1.0])
+    dones = th.tensor([[0.0], [1.0]])
+    successor, q = expected_sarsa_targets(phi, rewards, next_psi, probabilities, weights, dones, gamma=0.9)
+    # row 0: psi_bar = 0.25 (1, 0) + 0.75 (3, 4) = (2.5, 3); target phi + 0.9 psi_bar = (3.25, 4.7);
+    #        Q: 1 + 0.9 * (2.5 * 0.5 - 3) = -0.575. Row 1 is terminal: phi and r.
+    assert th.allclose(successor, th.tensor([[3.25, 4.7], [0.5, 0.0]]))
+    assert th.allclose(q, th.tensor([[-0.575], [-1.0]]))
+    # the greedy action at s' of row 0 under w is 0 (0.5 > -2.5): the Thompson-weighted target differs from it
+    greedy_successor, _ = expected_sarsa_targets(
+        phi, rewards, next_psi, th.tensor([[1.0, 0.0], [1.0, 0.0]]), weights, dones, 0.9
+    )
+    assert not th.allclose(greedy_successor, successor)
+
+
+def test_train_uses_the_thompson_policy_at_the_next_state():
+    """With covariance_scale 0 the draws are w itself: pi_hat is then greedy on psi_target^T w_target."""
+    model = small_model(IdentityEnv(3, ep_length=10), covariance_scale=0.0, seed=0)
+    model.learn(40)
+    obs = th.arange(3)
+    psi = model.su_net_target.successor_features(obs).detach()
+    weights = model.su_net_target.reward_weights.detach()
+    draws = weights + model.policy.posterior.draw_noise(50, 0.0).float()
+    greedy = (psi @ weights).argmax(dim=1)
+    assert th.equal(thompson_probabilities(psi, draws).argmax(dim=1), greedy)
+    # and the losses train every piece of the network: torso, phi, psi and w
+    before = deepcopy(model.su_net.state_dict())
+    model.learn(40)
+    after = model.su_net.state_dict()
+    assert all(not th.equal(before[key], after[key]) for key in before), [k for k in before if th.equal(before[k], after[k])]
+
+
+def test_predict_semantics():
+    model = small_model(IdentityEnv(3), seed=0)
+    su_net, posterior = model.su_net, model.policy.posterior
+    with th.no_grad():
+        su_net.torso[0].weight.copy_(th.eye(16, 3))  # h(s) = one-hot s
+        su_net.torso[0].bias.zero_()
+        su_net.psi_net.weight.zero_()
+        # psi(s, a)_j = 1 iff j == a (for every s with h(s) = one-hot s, h != 0)
+        for action in range(3):
+            su_net.psi_net.weight[action * 8 + action, :3] = 1.0
+        su_net.reward_weights.copy_(th.tensor([1.0, 0, 0, 0, 0, 0, 0, 0]))  # the mean prefers action 0
+    posterior.thompson_noise.copy_(th.tensor([[-5.0, 0, 3.0, 0, 0, 0, 0, 0]]))  # the draw prefers action 2
+    obs = np.array([0, 1, 2])
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], 0)
+    for _ in range(10):  # no dithering: a fixed function of the current draw
+        np.testing.assert_array_equal(model.predict(obs, deterministic=False)[0], 2)
+
+
+def test_per_episode_draws():
+    """Default schedule: one draw per episode, redrawn exactly when the episode ends (Deep Sea: every N steps)."""
+    model = small_model(DeepSea(size=4), seed=0)
+    seen: list[bool] = []
+
+    class Watch(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.before = self.model.policy.posterior.thompson_noise.clone()
+
+        def _on_step(self) -> bool:
+            now = self.model.policy.posterior.thompson_noise
+            seen.append(bool((now != self.before).any()))
+            assert seen[-1] == bool(self.locals["dones"][0])
+            self.before = now.clone()
+            return True
+
+    model.learn(40, callback=Watch())
+    assert sum(seen) == 10 and model.n_thompson_resamples == 10
+
+
+@pytest.mark.parametrize("per_episode", [False, True])
+def test_interval_draws(per_episode):
+    model = small_model(DeepSea(size=5), sample_interval=7, resample_on_episode_end=per_episode, seed=0)
+    model.learn(70)
+    # every 7 steps, plus (when on) the episode ends at 5, 10, ... that are not multiples of 7 (35 and 70 are)
+    assert model.n_thompson_resamples == 10 + (14 - 2 if per_episode else 0)
+
+
+def test_schedules_continue_across_learn_calls_and_save_load(tmp_path):
+    # train_freq=1: learn(n) then stops at exactly n steps
+    kwargs = dict(env=DeepSea(size=5), sample_interval=7, resample_on_episode_end=False, train_freq=1, seed=1)
+    one_go = small_model(**kwargs)
+    one_go.learn(98)
+    split = small_model(**kwargs)
+    split.learn(45)
+    split.learn(53, reset_num_timesteps=False)
+    assert split.num_timesteps == 98 and split.n_thompson_resamples == one_go.n_thompson_resamples == 14
+    split.save(tmp_path / "half.zip")
+    loaded = SU.load(tmp_path / "half.zip", env=DeepSea(size=5))
+    assert loaded.n_thompson_resamples == 14 and int(loaded.policy.posterior.counts) == 98
+    loaded.learn(28, reset_num_timesteps=False)
+    assert loaded.n_thompson_resamples == 18 and int(loaded.policy.posterior.counts) == 126
+    # per-episode draws after loading: the episode counter of the env restarts, the draw follows the env's episodes
+    per_episode = small_model(DeepSea(size=5), train_freq=1, seed=1)
+    per_episode.learn(20)
+    per_episode.save(tmp_path / "episodes.zip")
+    again = SU.load(tmp_path / "episodes.zip", env=DeepSea(size=5))
+    again.learn(20, reset_num_timesteps=False)
+    assert again.n_thompson_resamples == 8
+
+
+def test_save_load_random_parameters(tmp_path):
+    """SB3's test_save_load: overwrite every stored tensor with random values, save, reload, same predictions."""
+    env = DummyVecEnv([lambda: gym.make("CartPole-v1")])
+    model = small_model(env, seed=0)
+    model.learn(200)
+    env.reset()
+    observations = np.concatenate([env.step([env.action_space.sample()])[0] for _ in range(10)], axis=0)
+    original = deepcopy(model.get_parameters())
+    random_params = {
+        name: params
+        if "optim" in name
+        else {
+            key: th.rand_like(value.double()).to(value.dtype) if value.is_floating_point() else value + 3
+            for key, value in params.items()
+        }
+        for name, params in original.items()
+    }
+    # a valid Cholesky factor (positive diagonal, lower triangular) so draws after loading are well defined
+    random_params["policy"]["posterior.precision_cholesky"] = th.tril(
+        random_params["policy"]["posterior.precision_cholesky"]
+    ) + th.eye(8, dtype=th.float64)
+    model.set_parameters(random_params, exact_match=True)
+    params = model.get_parameters()
+    for key in original["policy"]:
+        assert not th.equal(original["policy"][key], params["policy"][key]), key
+    selected, _ = model.predict(observations, deterministic=True)
+    stochastic, _ = model.predict(observations, deterministic=False)
+    model.save(tmp_path / "model.zip")
+    loaded = SU.load(tmp_path / "model.zip", env=env)
+    new = loaded.get_parameters()
+    for key in params["policy"]:
+        assert th.equal(params["policy"][key], new["policy"][key]), key
+        assert params["policy"][key].dtype == new["policy"][key].dtype
+    np.testing.assert_array_equal(loaded.predict(observations, deterministic=True)[0], selected)
+    np.testing.assert_array_equal(loaded.predict(observations, deterministic=False)[0], stochastic)
+    assert loaded.n_thompson_resamples == model.n_thompson_resamples
+    loaded.learn(100)
+
+
+def test_policy_save_load_and_to_device(tmp_path):
+    model = small_model(seed=0)
+    model.learn(100)
+    model.policy.save(tmp_path / "policy.pth")
+    policy = SUPolicy.load(tmp_path / "policy.pth")
+    obs = np.random.default_rng(0).normal(size=(7, 4)).astype(np.float32)
+    np.testing.assert_array_equal(policy.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    assert th.equal(policy.posterior.thompson_noise, model.policy.posterior.thompson_noise)
+    # every posterior tensor moves with the module (checked on the meta device where no GPU is present)
+    moved = model.policy.posterior.to("meta")
+    assert all(buffer.device.type == "meta" for buffer in moved.buffers())
+
+
+def test_load_with_other_number_of_envs(tmp_path):
+    model = small_model(seed=0)
+    model.learn(100)
+    model.save(tmp_path / "one.zip")
+    loaded = SU.load(tmp_path / "one.zip", env=make_vec_env("CartPole-v1", n_envs=3))
+    assert loaded.policy.posterior.thompson_noise.shape == (1, 8)  # as saved
+    loaded.learn(60)
+    assert loaded.policy.posterior.thompson_noise.shape == (3, 8)
+
+
+def test_vec_env_one_draw_per_env():
+    env = make_vec_env("CartPole-v1", n_envs=2, seed=0)
+    model = small_model(env, seed=0)
+    posterior = model.policy.posterior
+    assert posterior.thompson_noise.shape == (2, 8)
+    assert not th.allclose(posterior.thompson_noise[0], posterior.thompson_noise[1])
+    # env i acts on its own draw w + eps_i
+    with th.no_grad():
+        su_net = model.su_net
+        su_net.reward_weights.copy_(th.randn(8))
+        su_net.psi_net.weight.normal_()  # psi_init=1 gives every action the same psi: ties, broken at random
+        posterior.thompson_noise.copy_(th.randn(2, 8) * 3)
+    model._last_obs = np.random.default_rng(0).normal(size=(2, 4)).astype(np.float32)
+    with th.no_grad():
+        psi = su_net.successor_features(th.as_tensor(model._last_obs))
+        weights = su_net.reward_weights + posterior.thompson_noise
+    expected = [int((psi[i] @ weights[i]).argmax()) for i in range(2)]
+    assert model._sample_action(0, n_envs=2)[0].tolist() == expected
+
+    ends: list[np.ndarray] = []
+
+    class Watch(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.before = self.model.policy.posterior.thompson_noise.clone()
+
+        def _on_step(self) -> bool:
+            now = self.model.policy.posterior.thompson_noise
+            changed = (now != self.before).any(dim=1).numpy()
+            # only the envs whose episode just ended were redrawn
+            assert np.array_equal(changed, self.locals["dones"]), (changed, self.locals["dones"])
+            ends.append(changed)
+            self.before = now.clone()
+            return True
+
+    model.learn(304, callback=Watch())  # rollouts of train_freq=4 steps of 2 transitions
+    assert model.num_timesteps == 304 and int(posterior.counts) == 304  # one BLR observation per transition
+    assert np.stack(ends).any(axis=0).all() and model.n_thompson_resamples == int(np.stack(ends).sum())
+
+
+def test_cnn_and_dict_observations():
+    image_env = FakeImageEnv(screen_height=40, screen_width=40, n_channels=1, discrete=True)
+    SU("CnnPolicy", image_env, **{**SMALL, "policy_kwargs": dict(features_extractor_kwargs=dict(features_dim=32))}).learn(30)
+    SU("MultiInputPolicy", SimpleMultiObsEnv(random_start=False), **{**SMALL, "policy_kwargs": {}}).learn(30)
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(prior_variance=0.0), "prior_variance"),
+        (dict(prior_variance=float("nan")), "prior_variance"),
+        (dict(noise_variance=-1.0), "noise_variance"),
+        (dict(covariance_scale=-0.1), "covariance_scale"),
+        (dict(sample_interval=0), "sample_interval"),
+        (dict(sample_interval=2.5), "sample_interval"),
+        (dict(sample_interval=None, resample_on_episode_end=False), "resample_on_episode_end"),
+        (dict(n_policy_samples=0), "n_policy_samples"),
+        (dict(batch_size=0), "batch_size"),
+        (dict(target_update_interval=0), "target_update_interval"),
+        (dict(gamma=1.5), "gamma"),
+        (dict(policy_kwargs=dict(reward_features_dim=0)), "reward_features_dim"),
+        (dict(policy_kwargs=dict(net_arch=[16, 0])), "net_arch"),
+    ],
+)
+def test_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SU("MlpPolicy", "CartPole-v1", **kwargs)
+
+
+def test_episode_train_freq_needs_one_env():
+    with pytest.raises(ValueError, match="train_freq"):
+        SU("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2), train_freq=(1, "episode"))
+
+
+def test_non_discrete_action_space_is_refused():
+    with pytest.raises(AssertionError, match="Discrete"):
+        SU("MlpPolicy", "Pendulum-v1")
+
+
+DEEP_SEA_SIZE = 10
+EPISODE_BUDGET = 300
+TREASURES_REQUIRED = 10
+
+
+def random_play_probability(
+    size: int = DEEP_SEA_SIZE, episodes: int = EPISODE_BUDGET, hits: int = TREASURES_REQUIRED
+) -> float:
+    """P(at least ``hits`` treasures in ``episodes`` episodes) for any policy that is uniform per episode: Binomial(2^-N)."""
+    p = 2.0**-size
+    return sum(math.comb(episodes, k) * p**k * (1 - p) ** (episodes - k) for k in range(hits, episodes + 1))
+
+
+def test_su_reaches_the_deep_sea_treasure_repeatedly():
+    """
+    SU with the authors' Deep Sea settings reaches the treasure of DeepSea(10) (bsuite's mapping) at least 10 times
+    within 300 episodes, then its greedy (mean) policy collects it; training stops at the 10th treasure.
+
+    Any policy that is uniform per episode (BDQN measured like one on Deep Sea) reaches it with probability 2^-10 per
+    episode: 10 hits in 300 episodes have probability ``random_play_probability()`` = 8.5e-13 (expected hits 0.29;
+    one hit or more: 0.25). Measured here (one core, seeds 0-13): the 10th treasure came after 82 to 198 episodes
+    (median ~145), the greedy policy then scored 0.99 on the 8 seeds checked; seed 3 (83 episodes) keeps this test ~15 s.
+    """
+    assert random_play_probability() < 1e-12
+
+    class StopAtTreasures(BaseCallback):
+        treasures = 0
+
+        def _on_step(self) -> bool:
+            self.treasures += sum(
+                int(info.get("treasure", 0))
+                for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True)
+                if done
+            )
+            return self.treasures < TREASURES_REQUIRED
+
+    env = Monitor(DeepSea(size=DEEP_SEA_SIZE))
+    model = SU("MlpPolicy", env, seed=3)
+    stop = StopAtTreasures()
+    model.learn(DEEP_SEA_SIZE * EPISODE_BUDGET, callback=stop)
+    episodes = len(env.get_episode_rewards())
+    assert stop.treasures >= TREASURES_REQUIRED, f"{stop.treasures} treasures in {episodes} episodes"
+    # once found, the mean policy goes for it: the greedy evaluation reaches the treasure
+    evaluation = DeepSea(size=DEEP_SEA_SIZE)
+    obs, _ = evaluation.reset()
+    total = 0.0
+    for _ in range(DEEP_SEA_SIZE):
+        obs, reward, *_ = evaluation.step(model.predict(obs, deterministic=True)[0])
+        total += float(reward)
+    assert total > 0.9
