@@ -333,7 +333,10 @@ class SU(OffPolicyAlgorithm):
         return rate
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
-        """One optimizer step per gradient step on the sum of SU's reward, successor-feature and Q losses."""
+        """
+        One optimizer step per gradient step on the sum of SU's reward, successor-feature and Q losses. The draws for
+        ``pi_hat`` use ``Sigma`` as of the last Thompson draw (at most one episode old with per-episode draws).
+        """
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         posterior = self.policy.posterior

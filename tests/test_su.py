@@ -256,15 +256,17 @@ def test_save_load_random_parameters(tmp_path):
     selected, _ = model.predict(observations, deterministic=True)
     stochastic, _ = model.predict(observations, deterministic=False)
     model.save(tmp_path / "model.zip")
-    loaded = SU.load(tmp_path / "model.zip", env=env)
-    new = loaded.get_parameters()
-    for key in params["policy"]:
-        assert th.equal(params["policy"][key], new["policy"][key]), key
-        assert params["policy"][key].dtype == new["policy"][key].dtype
-    np.testing.assert_array_equal(loaded.predict(observations, deterministic=True)[0], selected)
-    np.testing.assert_array_equal(loaded.predict(observations, deterministic=False)[0], stochastic)
-    assert loaded.n_thompson_resamples == model.n_thompson_resamples
-    loaded.learn(100)
+    for device in ["cpu"] + (["cuda"] if th.cuda.is_available() else []):
+        loaded = SU.load(tmp_path / "model.zip", env=env, device=device)
+        assert loaded.policy.posterior.precision_cholesky.device.type == device
+        new = loaded.get_parameters()
+        for key in params["policy"]:
+            assert th.equal(params["policy"][key], new["policy"][key].cpu()), key
+            assert params["policy"][key].dtype == new["policy"][key].dtype
+        np.testing.assert_array_equal(loaded.predict(observations, deterministic=True)[0], selected)
+        np.testing.assert_array_equal(loaded.predict(observations, deterministic=False)[0], stochastic)
+        assert loaded.n_thompson_resamples == model.n_thompson_resamples
+        loaded.learn(100)
 
 
 def test_policy_save_load_and_to_device(tmp_path):
