@@ -166,7 +166,7 @@ def test_predict_semantics():
         su_net.torso[0].weight.copy_(th.eye(16, 3))  # h(s) = one-hot s
         su_net.torso[0].bias.zero_()
         su_net.psi_net.weight.zero_()
-        # psi(s, a)_j = 1 iff j == a (for every s with h(s) = one-hot s, h != 0)
+        # psi(s, a)_j = 1 iff j == a, for every s (h(s) is one-hot)
         for action in range(3):
             su_net.psi_net.weight[action * 8 + action, :3] = 1.0
         su_net.reward_weights.copy_(th.tensor([1.0, 0, 0, 0, 0, 0, 0, 0]))  # the mean prefers action 0
