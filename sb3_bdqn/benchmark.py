@@ -224,6 +224,8 @@ def preset_budget(algo: str, env_id: str, conf_file: Path | None) -> int:
         import rl_zoo3
 
         conf_file = Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
+        if not conf_file.is_file():
+            raise ValueError(f"neither the project nor the zoo has presets for algo {algo!r} (no {conf_file.name})")
     with open(conf_file) as file:
         presets = yaml.safe_load(file) or {}
     section = preset_section(presets, env_id, source=conf_file)
@@ -409,7 +411,7 @@ def run_ray(
     :param zoo_args: extra zoo flags
     :param on_row: called with (index in ``runs``, row) as each run ends
     :param address: a running Ray cluster (``ray.init(address)``; its nodes need this package installed and ``OUT``
-        on a shared filesystem); None starts a local Ray
+        on a shared filesystem); None starts a local Ray, whose workers also find a source checkout
     :param num_cpus: CPUs of the local Ray (ignored with ``address``)
     """
     try:
@@ -417,12 +419,12 @@ def run_ray(
     except ImportError as error:
         raise SystemExit(f"--backend ray needs Ray: pip install 'sb3-bdqn[ray]' ({error})") from error
 
-    pythonpath = source_pythonpath()
-    # Workers import sb3_bdqn to run `execute`: give them the checkout when the package is not installed
-    runtime_env = {"env_vars": {"PYTHONPATH": pythonpath}} if pythonpath is not None else None
     if address is not None:
-        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+        ray.init(address=address, log_to_driver=False)
     else:
+        # The local workers import sb3_bdqn to run `execute`: give them this checkout when it is not installed
+        pythonpath = source_pythonpath()
+        runtime_env = {"env_vars": {"PYTHONPATH": pythonpath}} if pythonpath is not None else None
         ray.init(num_cpus=num_cpus, runtime_env=runtime_env, include_dashboard=False, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=num_threads, max_retries=0)(execute)
@@ -620,11 +622,12 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
 
     :param args: parsed arguments
     :return: the runs
+    :raises ValueError: for arguments that do not fit together, naming the argument
     """
     envs = [EnvSpec.parse(text) for text in args.envs]
     budgets = args.n_timesteps
     if budgets is not None and len(budgets) not in (1, len(envs)):
-        raise SystemExit(f"-n takes one value or one per env ({len(envs)}), got {len(budgets)}")
+        raise ValueError(f"-n takes one value or one per env ({len(envs)}), got {len(budgets)}")
     out = args.out.resolve()
     runs = []
     for index, env in enumerate(envs):
@@ -634,10 +637,13 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
                 if args.conf_dir is not None:
                     candidate = args.conf_dir / f"{algo}.yml"
                     if not candidate.is_file():
-                        raise SystemExit(f"--conf-dir {args.conf_dir} has no {algo}.yml")
+                        raise ValueError(f"--conf-dir {args.conf_dir} has no {algo}.yml")
                     conf_file = candidate.resolve()
                 if budgets is None:
-                    budget = preset_budget(algo, env.env_id, conf_file)
+                    try:
+                        budget = preset_budget(algo, env.env_id, conf_file)
+                    except ValueError as error:
+                        raise ValueError(f"--algos {algo} / --envs {env.label}: {error}") from error
                 else:
                     budget = budgets[0] if len(budgets) == 1 else budgets[index]
                 eval_freq = args.eval_freq if args.eval_freq is not None else max(1, budget // 10)
@@ -663,8 +669,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.ray_address is not None and args.backend != "ray":
         parser.error(f"--ray-address needs --backend ray (got --backend {args.backend})")
+    try:
+        runs = plan(args)
+    except ValueError as error:
+        parser.error(str(error))
     args.out.mkdir(parents=True, exist_ok=True)
-    runs = plan(args)
     envs = list(dict.fromkeys(run.env for run in runs))
 
     rows: list[dict[str, Any]]

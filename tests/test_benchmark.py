@@ -145,7 +145,11 @@ def test_miniature_sweep_from_a_source_checkout_and_zoo_plots(
     pd.testing.assert_series_equal(rerun["wall_clock_s"], results["wall_clock_s"])
 
 
-@pytest.mark.parametrize("bad", [["--jobs", "0"], ["--seeds", "-1"], ["--backend", "slurm"], ["--ray-address", "x"]])
+@pytest.mark.parametrize(
+    "bad",
+    [["--jobs", "0"], ["--seeds", "-1"], ["--backend", "slurm"], ["--ray-address", "x"], ["--envs", "NoSuchEnv-v0"],
+     ["--algos", "nosuchalgo"], ["-n", "1", "2"]],
+)  # fmt: skip
 def test_bad_arguments_name_the_parameter(bad: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         benchmark.main(["--algos", "dqn", "--envs", "DeepSea-v0", *bad])
