@@ -26,8 +26,8 @@ class TruncationAwareReplayBuffer(ReplayBuffer):
     turns every truncation into a false terminal state.
 
     This buffer records which transitions were truncated and never samples them: no false terminal and no wrong
-    next state, at the cost of one transition per truncated episode (one in 27,000 on Atari). Other transitions
-    are sampled uniformly, as by SB3. Without ``optimize_memory_usage`` (or with
+    next state, at the cost of one transition per truncated episode (on Atari at most one per 27,000 steps). The
+    other transitions are sampled uniformly, as by SB3. Without ``optimize_memory_usage`` (or with
     ``handle_timeout_termination=False``) it is exactly SB3's ``ReplayBuffer``.
 
     Parameters are SB3's ``ReplayBuffer``'s; ``handle_timeout_termination=True`` (the default) is accepted together
