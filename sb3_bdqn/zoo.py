@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
 import yaml
 
 #: Algorithms the project adds to the zoo: name -> (module, class name).
@@ -330,18 +331,26 @@ def _resample_on_episode_start(model: Any) -> None:
     predict = model.predict
 
     def predict_with_resample(observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
-        if not deterministic and episode_start is not None:
-            starts = np.flatnonzero(episode_start)
-            if len(episode_start) != model.n_envs:
-                # The model was saved with the training env count; it now plays in len(episode_start) envs and
-                # needs one draw per env (the zoo loads models without their env, so n_envs is not updated)
-                model.n_envs = len(episode_start)
-                resample()
-            elif starts.size == len(episode_start):
-                resample()
-            elif starts.size:
-                resample(indices=starts.tolist())
-        return predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        if deterministic or episode_start is None:
+            return predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        starts = np.flatnonzero(episode_start)
+        if len(episode_start) != model.n_envs:
+            # The model was saved with the training env count; it now plays in len(episode_start) envs and
+            # needs one draw per env (the zoo loads models without their env, so n_envs is not updated)
+            model.n_envs = len(episode_start)
+            resample()
+        elif starts.size == len(episode_start):
+            resample()
+        elif starts.size:
+            resample(indices=starts.tolist())
+        # predict() acts on the first draw for every row; here env i acts on its own draw i, as in learn()
+        policy = model.policy
+        policy.set_training_mode(False)
+        obs_tensor, vectorized = policy.obs_to_tensor(observation)
+        with th.no_grad():
+            actions, _ = policy.thompson_actions(obs_tensor, policy.blr_head.thompson_weights)
+        actions_np = actions.cpu().numpy()
+        return (actions_np if vectorized else actions_np[0]), state
 
     model.predict = predict_with_resample
 

@@ -153,6 +153,15 @@ def test_thompson_mode_redraws_each_env_at_its_episode_start(tmp_path):
     before = head.thompson_weights.clone()
     model.predict(obs, episode_start=np.ones(3, dtype=bool), deterministic=True)  # mean mode: no draw
     assert th.equal(head.thompson_weights, before)
+    # env i acts on its own draw i
+    obs = np.random.default_rng(0).normal(size=(3, 4)).astype(np.float32)
+    with th.no_grad():
+        features = model.policy.feature_net(th.as_tensor(obs))
+        expected = [int((features[i] @ head.thompson_weights[i].T).argmax()) for i in range(3)]
+        head.thompson_weights[1] *= -1  # make env 1's draw disagree with env 0's
+        expected[1] = int((features[1] @ head.thompson_weights[1].T).argmax())
+    assert model.predict(obs, episode_start=np.zeros(3, dtype=bool))[0].tolist() == expected
+    assert len(set(expected)) > 1  # the check above can tell draws apart
 
 
 def test_optimize_bdqn_and_trial_id(tmp_path, train_in_process):
