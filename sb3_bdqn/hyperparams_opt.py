@@ -1,9 +1,9 @@
-"""Optuna sampler and converter for BDQN, in the format of ``rl_zoo3/hyperparams_opt.py`` (rl-zoo3 2.9).
+"""Optuna samplers and converters for BDQN and SU, in the format of ``rl_zoo3/hyperparams_opt.py`` (rl-zoo3 2.9).
 
 In the zoo a *sampler* ``(trial, n_actions, n_envs, additional_args) -> hyperparams`` draws the raw values with
 ``trial.suggest_*`` and returns them already converted to constructor arguments; the *converter*
 ``(trial.params) -> hyperparams`` does the same conversion from a stored trial (``--trial-id``).
-:func:`sb3_bdqn.zoo.register_algos` registers both in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
+:func:`sb3_bdqn.zoo.register_algos` registers them in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
 Nothing here imports rl_zoo3 or optuna at import time.
 """
 
@@ -94,3 +94,100 @@ def sample_bdqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additio
     trial.set_user_attr("batch_size", 2**batch_size_pow)
     # the same conversion as for a stored trial (--trial-id)
     return convert_bdqn_params(trial.params)
+
+
+#: SU's torso: hidden layers after the features extractor (``[]``: phi and psi read the extractor's output, as in the
+#: authors' tabular code on one-hot states).
+SU_NET_ARCHS: dict[str, list[int]] = {
+    "none": [],
+    "tiny": [64],
+    "small": [64, 64],
+    "medium": [256, 256],
+}
+
+#: Initial weight of SU's psi layer: ``"one"`` = the authors' tabular constant 1 (suits one-hot states),
+#: ``"default"`` = torch's initialisation (SU's ``CnnPolicy`` default).
+SU_PSI_INITS: dict[str, float | None] = {"default": None, "one": 1.0}
+
+#: When SU redraws an environment's Thompson noise: at its episode end (the authors' tabular code), every
+#: ``sample_interval`` steps (their Atari code), or both.
+SU_RESAMPLING: tuple[str, ...] = ("episode", "interval", "both")
+
+#: Gradient-norm clipping: none (the authors' tabular code) or 10 (their Atari code).
+SU_MAX_GRAD_NORMS: dict[str, float | None] = {"none": None, "10": 10.0}
+
+
+def convert_su_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Convert raw Optuna values (``trial.params``) to SU constructor arguments.
+
+    :param sampled_params: the values drawn by :func:`sample_su_params`
+    :return: keyword arguments for ``SU`` (``policy_kwargs`` as a dict)
+    """
+    params = dict(sampled_params)
+    hyperparams: dict[str, Any] = {}
+    hyperparams["gamma"] = 1.0 - params.pop("one_minus_gamma")
+    hyperparams["batch_size"] = 2 ** params.pop("batch_size_pow")
+    # Gradient steps per environment step = 2 ** replay_ratio_pow (1/4 in the authors' Atari code, 4 in their
+    # tabular Deep Sea code: 40 per episode of 10 steps); counted in steps, so that any number of envs works
+    train_freq = params.pop("train_freq")
+    hyperparams["train_freq"] = train_freq
+    hyperparams["gradient_steps"] = max(round(train_freq * 2.0 ** params.pop("replay_ratio_pow")), 1)
+    hyperparams["policy_kwargs"] = {
+        "net_arch": SU_NET_ARCHS[params.pop("net_arch")],
+        "reward_features_dim": params.pop("reward_features_dim"),
+        "psi_init": SU_PSI_INITS[params.pop("psi_init")],
+    }
+    resampling = params.pop("resampling")
+    sample_interval = params.pop("sample_interval", None)
+    hyperparams["resample_on_episode_end"] = resampling in ("episode", "both")
+    hyperparams["sample_interval"] = None if resampling == "episode" else sample_interval
+    hyperparams["max_grad_norm"] = SU_MAX_GRAD_NORMS[params.pop("max_grad_norm")]
+    # Everything else is an SU argument under its own name
+    # (learning_rate, target_update_interval, n_policy_samples, prior_variance, noise_variance)
+    hyperparams.update(params)
+    return hyperparams
+
+
+def sample_su_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Sampler for SU hyperparameters: the BLR variances, the Thompson schedule, the number of draws for ``pi_hat``,
+    the size d of phi / psi / w, the torso, plus learning rate, batch size, gradient-step ratio and target period.
+    The ranges span the authors' tabular and Atari settings. ``covariance_scale`` is not sampled: scaling both
+    variances by c scales ``Sigma`` by c, so it adds nothing to them.
+
+    :param trial: Optuna trial
+    :param n_actions: unused (continuous-action noise in the zoo)
+    :param n_envs: number of environments
+    :param additional_args: zoo extras (HER flags), unused
+    :return: SU constructor arguments
+    """
+    one_minus_gamma = trial.suggest_float("one_minus_gamma", 0.0001, 0.03, log=True)
+    # 2**5 = 32 (Atari code) ... 2**8 = 256 (tabular code: 100)
+    batch_size_pow = trial.suggest_int("batch_size_pow", 5, 8)
+    # Adam: 5e-5 (Atari code) ... 1e-3 (tabular code)
+    trial.suggest_float("learning_rate", 1e-5, 5e-3, log=True)
+    trial.suggest_int("train_freq", 1, 8)
+    # 1/4 ... 4 gradient steps per environment step
+    trial.suggest_int("replay_ratio_pow", -2, 2)
+    trial.suggest_categorical("net_arch", list(SU_NET_ARCHS))
+    # d: 20 (tabular Deep Sea), 64 (Atari)
+    trial.suggest_categorical("reward_features_dim", [16, 32, 64, 128])
+    trial.suggest_categorical("psi_init", list(SU_PSI_INITS))
+    # 1 (tabular: no target network) ... 10k (Atari), in environment steps
+    trial.suggest_int("target_update_interval", 1, 20_000, log=True)
+    resampling = trial.suggest_categorical("resampling", list(SU_RESAMPLING))
+    if resampling != "episode":
+        # 250 in the Atari code
+        trial.suggest_int("sample_interval", 10, 10_000, log=True)
+    # K draws for pi_hat: 20 (tabular) ... 100 (Atari)
+    trial.suggest_int("n_policy_samples", 10, 200, log=True)
+    trial.suggest_categorical("max_grad_norm", list(SU_MAX_GRAD_NORMS))
+    # BLR variances: 1e-6 (Atari beta^2, tree prior) ... 1 / 5 (tabular Deep Sea prior / noise)
+    trial.suggest_float("prior_variance", 1e-6, 10.0, log=True)
+    trial.suggest_float("noise_variance", 1e-6, 10.0, log=True)
+
+    trial.set_user_attr("gamma", 1 - one_minus_gamma)
+    trial.set_user_attr("batch_size", 2**batch_size_pow)
+    # the same conversion as for a stored trial (--trial-id)
+    return convert_su_params(trial.params)

@@ -1,4 +1,4 @@
-"""rl-zoo3 integration: register ``bdqn`` / ``ddqn`` in the zoo and run the zoo's own train / enjoy / record_video.
+"""rl-zoo3 integration: register ``bdqn`` / ``su`` / ``ddqn`` in the zoo and run the zoo's own train / enjoy / record_video.
 
 rl-zoo3 2.9 has no plugin hook for new algorithms, so this module patches its tables in place and then calls
 ``rl_zoo3.train.train()`` (or ``rl_zoo3.enjoy.enjoy()`` ...) unchanged; every zoo flag keeps working.
@@ -17,7 +17,7 @@ Patch points (all checked against rl_zoo3 2.9.2):
   ``sb3_bdqn.zoo_utils.MinAtarCNN`` or ``sb3_bdqn.buffers.TruncationAwareReplayBuffer``.
 * ``enjoy()`` / ``record_video()`` keep a *local* list ``off_policy_algos`` (used to load off-policy agents with
   ``buffer_size=1``), which cannot be patched; while they run, ``ALGOS[algo]`` for the project's algorithms is
-  replaced by :class:`_InferenceLoader`, whose ``load`` adds the same overrides (and the BDQN action mode).
+  replaced by :class:`_InferenceLoader`, whose ``load`` adds the same overrides (and the BDQN / SU action mode).
 * Environments: MinAtar ids are registered (``minatar.gym.register_envs()``) and ``DeepSea-v0`` (``sb3_bdqn.envs``)
   before the zoo checks ``--env`` against the gymnasium registry.
 * ``rl_zoo3.train.ExperimentManager`` (looked up by name in ``train()``) is replaced during :func:`train_main` by
@@ -44,8 +44,12 @@ import yaml
 #: Algorithms the project adds to the zoo: name -> (module, class name).
 PROJECT_ALGOS: dict[str, tuple[str, str]] = {
     "bdqn": ("sb3_bdqn", "BDQN"),
+    "su": ("sb3_bdqn.su", "SU"),
     "ddqn": ("sb3_bdqn.ddqn", "DDQN"),
 }
+
+#: Project algorithms that act by Thompson sampling (``--action-mode`` applies to them).
+THOMPSON_ALGOS: tuple[str, ...] = ("bdqn", "su")
 
 #: Zoo algorithms for which the project ships extra presets (env ids not in the project file fall back to the zoo's).
 PROJECT_EXTRA_PRESETS: tuple[str, ...] = ("dqn",)
@@ -63,7 +67,7 @@ def hyperparams_file(algo: str) -> Path | None:
     Looks in the installed package ``sb3_bdqn.hyperparams`` (the repo's ``hyperparams/`` folder, mapped by
     pyproject) first, then in the repository's ``hyperparams/`` folder (source checkout without install).
 
-    :param algo: algorithm name (``bdqn``, ``ddqn``, ``dqn``)
+    :param algo: algorithm name (``bdqn``, ``su``, ``ddqn``, ``dqn``)
     :return: the path, or ``None`` when the project has no file for ``algo``
     """
     name = f"{algo}.yml"
@@ -145,10 +149,11 @@ def register_algos(strict: bool = False) -> list[str]:
     import sb3_bdqn.buffers  # makes `sb3_bdqn.buffers` / `sb3_bdqn.zoo_utils` resolvable in the yml eval namespace
     import sb3_bdqn.zoo_utils
 
-    from .hyperparams_opt import convert_bdqn_params, sample_bdqn_params
+    from .hyperparams_opt import convert_bdqn_params, convert_su_params, sample_bdqn_params, sample_su_params
 
     samplers: dict[str, tuple[Callable[..., dict[str, Any]], Callable[..., dict[str, Any]]]] = {
         "bdqn": (sample_bdqn_params, convert_bdqn_params),
+        "su": (sample_su_params, convert_su_params),
         # DDQN has exactly DQN's hyperparameters
         "ddqn": (zoo_opt.sample_dqn_params, zoo_opt.convert_offpolicy_params),
     }
@@ -248,7 +253,7 @@ def _run_zoo_main(main: Callable[[], None], argv: Sequence[str], prog: str) -> N
 
 def train_main(argv: Sequence[str] | None = None) -> None:
     """
-    ``sb3-bdqn-train`` / ``python train.py``: rl-zoo3's ``train.py`` with ``bdqn`` and ``ddqn`` registered.
+    ``sb3-bdqn-train`` / ``python train.py``: rl-zoo3's ``train.py`` with ``bdqn``, ``su`` and ``ddqn`` registered.
 
     :param argv: command-line arguments (default: ``sys.argv[1:]``), exactly the zoo's flags
     """
@@ -297,7 +302,7 @@ class _InferenceLoader:
 
     Those functions load off-policy agents with ``buffer_size=1`` (and ``optimize_memory_usage=False``) only for
     the algorithms of a list local to the function, which the project's algorithms are not in; without the
-    override a BDQN Atari agent would allocate its 1M-transition buffer just to play.
+    override a BDQN or SU Atari agent would allocate its 1M-transition buffer just to play.
     With ``thompson_resample`` the loaded model draws a new Thompson sample at each episode start.
     """
 
@@ -315,17 +320,42 @@ class _InferenceLoader:
         return model
 
 
+def _thompson_draws(model: Any) -> th.Tensor | None:
+    """
+    The per-environment draws that ``model.policy.thompson_actions(obs, draws)`` acts on (row i: environment i).
+
+    BDQN: ``policy.blr_head.thompson_weights`` (one ``W`` per environment); SU: ``policy.posterior.thompson_noise``
+    (one ``eps_i`` per environment, the draw being ``w + eps_i``). Read it after each redraw: a redraw for another
+    number of environments replaces the tensor.
+
+    :param model: a loaded model
+    :return: the draws, or ``None`` for a model that has neither
+    """
+    policy = model.policy
+    if not callable(getattr(policy, "thompson_actions", None)):
+        return None
+    head = getattr(policy, "blr_head", None)
+    if head is not None:
+        return head.thompson_weights
+    posterior = getattr(policy, "posterior", None)
+    if posterior is not None:
+        return posterior.thompson_noise
+    return None
+
+
 def _resample_on_episode_start(model: Any) -> None:
     """
-    Make ``model.predict`` draw a new Thompson sample for each environment whose episode starts.
+    Make ``model.predict`` draw a new Thompson sample for each environment whose episode starts, and act in
+    environment i on its own draw i.
 
-    BDQN keeps one draw of ``W`` per environment; ``resample_weights(indices)`` redraws those of the listed
-    environments (``None``: all of them, as many as ``model.n_envs``).
+    BDQN keeps one draw of ``W`` per environment, SU one draw of the noise ``eps`` on ``w``; for both,
+    ``resample_weights(indices)`` redraws those of the listed environments (``None``: all of them, as many as
+    ``model.n_envs``) and ``policy.thompson_actions(obs, draws)`` acts row i on draw i.
 
-    :param model: a loaded BDQN (any model without ``resample_weights`` keeps its behaviour, with a warning)
+    :param model: a loaded BDQN or SU (any other model keeps its behaviour, with a warning)
     """
     resample = getattr(model, "resample_weights", None)
-    if not callable(resample):
+    if not callable(resample) or _thompson_draws(model) is None:
         print("sb3_bdqn.zoo: this model has no resampling method; the loaded Thompson sample is kept", file=sys.stderr)
         return
     predict = model.predict
@@ -348,7 +378,7 @@ def _resample_on_episode_start(model: Any) -> None:
         policy.set_training_mode(False)
         obs_tensor, vectorized = policy.obs_to_tensor(observation)
         with th.no_grad():
-            actions, _ = policy.thompson_actions(obs_tensor, policy.blr_head.thompson_weights)
+            actions, _ = policy.thompson_actions(obs_tensor, _thompson_draws(model))
         actions_np = actions.cpu().numpy()
         return (actions_np if vectorized else actions_np[0]), state
 
@@ -382,8 +412,9 @@ def _enjoy_like_main(main_module: str, argv: Sequence[str] | None, prog: str) ->
         "--action-mode",
         choices=ACTION_MODES,
         default=None,
-        help="BDQN actions: 'mean' = greedy on the posterior mean (deterministic), "
-        "'thompson' = greedy on a Thompson sample of the weights, redrawn at each episode start (stochastic). "
+        help="BDQN / SU actions: 'mean' = greedy on the posterior mean (deterministic), "
+        "'thompson' = greedy on a Thompson sample of the weights, redrawn at each episode start, each env on its "
+        "own draw (stochastic). "
         "Default: the zoo's rule (deterministic, except stochastic on Atari / MiniGrid).",
     )
     parser.add_argument("--algo", default="ppo")
@@ -396,7 +427,7 @@ def _enjoy_like_main(main_module: str, argv: Sequence[str] | None, prog: str) ->
         zoo_argv.append("--stochastic")
     if any(a in ("-h", "--help") for a in rest):
         print(
-            "sb3_bdqn: extra flag --action-mode {mean,thompson} (BDQN: posterior mean or Thompson sample); "
+            "sb3_bdqn: extra flag --action-mode {mean,thompson} (BDQN / SU: posterior mean or Thompson sample); "
             "the zoo's flags follow.\n"
         )
 
@@ -421,9 +452,9 @@ def _enjoy_like_main(main_module: str, argv: Sequence[str] | None, prog: str) ->
         algo_class = rl_zoo3.utils.ALGOS[known.algo]
         loader = _InferenceLoader(algo_class, thompson_resample=known.action_mode == "thompson")
         rl_zoo3.utils.ALGOS[known.algo] = loader  # type: ignore[assignment]
-        if known.algo == "bdqn":
+        if known.algo in THOMPSON_ALGOS:
             mode = known.action_mode or "zoo default (mean; Thompson on Atari/MiniGrid)"
-            print(f"BDQN action mode: {mode}")
+            print(f"{algo_class.__name__} action mode: {mode}")
     try:
         _run_zoo_main(main, zoo_argv, prog)
     finally:
@@ -435,8 +466,8 @@ def enjoy_main(argv: Sequence[str] | None = None) -> None:
     """
     ``sb3-bdqn-enjoy`` / ``python enjoy.py``: rl-zoo3's ``enjoy.py`` for the project's algorithms (and the zoo's).
 
-    Extra flag ``--action-mode {mean,thompson}``: posterior-mean (greedy, deterministic) or Thompson
-    (greedy on a posterior sample, redrawn each episode) actions.
+    Extra flag ``--action-mode {mean,thompson}`` (BDQN, SU): posterior-mean (greedy, deterministic) or Thompson
+    (greedy on a posterior sample, redrawn each episode, each environment on its own draw) actions.
 
     :param argv: command-line arguments (default: ``sys.argv[1:]``)
     """

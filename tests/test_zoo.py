@@ -338,17 +338,22 @@ def test_register_and_conf_resolution():
 
     from sb3_bdqn import BDQN
     from sb3_bdqn.ddqn import DDQN
+    from sb3_bdqn.su import SU
     from sb3_bdqn.zoo import _with_default_conf, default_conf_file, hyperparams_file, register_algos
 
-    assert register_algos(strict=True) == ["bdqn", "ddqn"]
-    assert register_algos(strict=True) == ["bdqn", "ddqn"]  # idempotent
-    assert ALGOS["bdqn"] is BDQN and ALGOS["ddqn"] is DDQN
+    assert register_algos(strict=True) == ["bdqn", "su", "ddqn"]
+    assert register_algos(strict=True) == ["bdqn", "su", "ddqn"]  # idempotent
+    assert ALGOS["bdqn"] is BDQN and ALGOS["ddqn"] is DDQN and ALGOS["su"] is SU
     assert "bdqn" in HYPERPARAMS_SAMPLER and "bdqn" in HYPERPARAMS_CONVERTER
+    assert "su" in HYPERPARAMS_SAMPLER and "su" in HYPERPARAMS_CONVERTER
     assert HYPERPARAMS_SAMPLER["ddqn"] is HYPERPARAMS_SAMPLER["dqn"]
 
     bdqn_yml = hyperparams_file("bdqn")
     assert bdqn_yml is not None and bdqn_yml.name == "bdqn.yml"
     assert default_conf_file("bdqn", "CartPole-v1") == bdqn_yml
+    su_yml = hyperparams_file("su")
+    assert su_yml is not None and su_yml.name == "su.yml"
+    assert default_conf_file("su", "MountainCar-v0") == su_yml  # the project's file, also for envs it lacks
     assert default_conf_file("dqn", "CartPole-v1") is None  # the zoo's dqn.yml
     assert default_conf_file("dqn", "MinAtar/Breakout-v1") == hyperparams_file("dqn")
     assert default_conf_file("ppo", "CartPole-v1") is None
@@ -384,3 +389,209 @@ def test_minatar_wrapper_and_cnn():
     assert obs.dtype == np.uint8 and obs.shape == (4, 10, 10) and env.observation_space.contains(obs)
     cnn = MinAtarCNN(env.observation_space)
     assert cnn(th.as_tensor(obs[None]).float()).shape == (1, 128)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# SU (Successor Uncertainties) in the zoo
+
+
+def test_train_su_cartpole_and_enjoy_both_modes(tmp_path, monkeypatch, capsys):
+    from sb3_bdqn import SU
+    from sb3_bdqn.zoo import enjoy_main
+
+    output = train(
+        "--algo", "su", "--env", "CartPole-v1", "-n", "300", "--seed", "1", "--eval-freq", "300",
+        "--eval-episodes", "2", "-params", "learning_starts:100",
+        cwd=tmp_path,
+    )  # fmt: skip
+    # Without -conf, the project's hyperparams/su.yml is used (its CartPole-v1 section)
+    assert str(Path("hyperparams") / "su.yml") in output
+    run_dir = tmp_path / "logs" / "su" / "CartPole-v1_1"
+    model = SU.load(run_dir / "CartPole-v1.zip", buffer_size=1)
+    assert model.num_timesteps == 300 and model.seed == 1
+    assert model.n_policy_samples == 100 and model.policy.su_net.reward_features_dim == 64  # the preset's values
+    assert model.policy.posterior.counts.item() == 300  # every step's reward reached the BLR
+    assert (run_dir / "evaluations.npz").is_file()
+
+    monkeypatch.chdir(tmp_path)
+    calls = []
+    resample = SU.resample_weights
+
+    def counting_resample(self, indices=None):
+        calls.append(indices)
+        resample(self, indices)
+
+    monkeypatch.setattr(SU, "resample_weights", counting_resample)
+    for mode in ("mean", "thompson"):
+        calls.clear()
+        capsys.readouterr()
+        enjoy_main(["--algo", "su", "--env", "CartPole-v1", "-f", "logs", "--no-render", "-n", "120", "--action-mode", mode])
+        played = capsys.readouterr().out
+        assert f"SU action mode: {mode}" in played
+        n_episodes = played.count("Episode Reward")
+        assert n_episodes >= 1
+        if mode == "mean":
+            assert calls == []  # greedy on psi^T w: no draws
+        else:
+            assert len(calls) >= n_episodes  # a new draw at each episode start
+
+
+def test_su_thompson_mode_acts_on_each_env_own_draw(tmp_path):
+    from sb3_bdqn import SU
+    from sb3_bdqn.zoo import _InferenceLoader
+
+    kwargs = dict(buffer_size=100, policy_kwargs=dict(net_arch=[32], psi_init=None), seed=0)
+    SU("MlpPolicy", "CartPole-v1", **kwargs).save(tmp_path / "model.zip")
+    model = _InferenceLoader(SU, thompson_resample=True).load(tmp_path / "model.zip")
+    assert model.replay_buffer.buffer_size == 1
+    posterior = model.policy.posterior
+    obs = np.zeros((3, 4), dtype=np.float32)
+    model.predict(obs, episode_start=np.ones(3, dtype=bool))
+    assert posterior.thompson_noise.shape[0] == 3  # trained with 1 env, played with 3: one draw per env
+    before = posterior.thompson_noise.clone()
+    model.predict(obs, episode_start=np.array([False, True, False]))
+    assert (posterior.thompson_noise != before).any(dim=1).tolist() == [False, True, False]
+    before = posterior.thompson_noise.clone()
+    model.predict(obs, episode_start=np.ones(3, dtype=bool), deterministic=True)  # mean mode: no draw
+    assert th.equal(posterior.thompson_noise, before)
+    # env i acts on w + eps_i: give the draws opposite signs so that they disagree
+    obs = np.random.default_rng(0).normal(size=(3, 4)).astype(np.float32)
+    with th.no_grad():
+        psi = model.policy.su_net.successor_features(th.as_tensor(obs))
+        direction = th.randn(psi.shape[-1], generator=th.Generator().manual_seed(0))
+        posterior.thompson_noise.copy_(th.stack([100 * direction, -100 * direction, 100 * direction]))
+        weights = model.policy.su_net.reward_weights
+        expected = [int((psi[i] @ (weights + posterior.thompson_noise[i])).argmax()) for i in range(3)]
+    assert model.predict(obs, episode_start=np.zeros(3, dtype=bool))[0].tolist() == expected
+    assert len(set(expected)) > 1  # the check above can tell draws apart
+
+
+def test_sampler_gives_su_arguments():
+    optuna = pytest.importorskip("optuna")
+    import gymnasium as gym
+
+    from sb3_bdqn import SU
+    from sb3_bdqn.hyperparams_opt import SU_NET_ARCHS, SU_PSI_INITS, convert_su_params, sample_su_params
+
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    seen = set()
+    for _ in range(8):
+        trial = study.ask()
+        arguments = sample_su_params(trial, 0, 1, {})
+        assert convert_su_params(trial.params) == arguments  # --trial-id gives the same arguments
+        model = SU("MlpPolicy", gym.make("CartPole-v1"), buffer_size=100, **arguments)
+        raw = trial.params
+        assert model.gamma == pytest.approx(1 - raw["one_minus_gamma"])
+        assert model.batch_size == 2 ** raw["batch_size_pow"]
+        assert model.train_freq.frequency == raw["train_freq"] and model.train_freq.unit.value == "step"
+        assert model.gradient_steps == max(round(raw["train_freq"] * 2.0 ** raw["replay_ratio_pow"]), 1)
+        net = model.policy.su_net
+        assert net.net_arch == SU_NET_ARCHS[raw["net_arch"]] and net.reward_features_dim == raw["reward_features_dim"]
+        assert net.psi_init == SU_PSI_INITS[raw["psi_init"]]
+        assert model.resample_on_episode_end == (raw["resampling"] != "interval")
+        assert model.sample_interval == (None if raw["resampling"] == "episode" else raw["sample_interval"])
+        for name in ("prior_variance", "noise_variance", "n_policy_samples", "target_update_interval"):
+            assert getattr(model, name) == raw[name]
+        seen.add(raw["resampling"])
+        study.tell(trial, 0.0)
+    assert len(seen) > 1
+
+
+def test_optimize_su_and_trial_id(tmp_path, train_in_process):
+    train = _in_process(train_in_process)
+    storage = "optuna.log"
+    output = train(
+        "--algo", "su", "--env", "CartPole-v1", "-optimize", "--n-trials", "2", "-n", "400",
+        "--n-startup-trials", "2", "--eval-episodes", "2", "--no-optim-plots", "--seed", "0",
+        "--storage", storage, "--study-name", "su-test", "-params", "learning_starts:100",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert "Number of finished trials:  2" in output
+    output = train(
+        "--algo", "su", "--env", "CartPole-v1", "-n", "200", "--eval-freq", "-1",
+        "--storage", storage, "--study-name", "su-test", "--trial-id", "1", "-params", "learning_starts:50",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert "Loading from Optuna study" in output
+    assert list((tmp_path / "logs" / "su").glob("CartPole-v1_*/CartPole-v1.zip"))
+
+
+def _su_sections() -> list[str]:
+    from sb3_bdqn.zoo import hyperparams_file
+
+    path = hyperparams_file("su")
+    assert path is not None
+    return list(yaml.safe_load(path.read_text()))
+
+
+#: An env id for each su.yml section that is not itself an env id
+SU_SECTION_ENVS = {"default": "MountainCar-v0", "atari": "PongNoFrameskip-v4"}
+
+
+@pytest.mark.parametrize("section", _su_sections())
+def test_su_preset_builds_a_model(tmp_path, section):
+    """Every section of hyperparams/su.yml gives an SU model through the zoo's ExperimentManager (so presets cannot rot)."""
+    import argparse
+
+    import rl_zoo3.import_envs  # noqa: F401  (ALE ids)
+
+    from sb3_bdqn import SU
+    from sb3_bdqn.zoo import _experiment_manager_class, hyperparams_file, register_algos, register_envs
+
+    env_id = SU_SECTION_ENVS.get(section, section)
+    register_algos(strict=True)
+    register_envs(env_id)
+    path = hyperparams_file("su")
+    preset = yaml.safe_load(path.read_text())[section]
+    manager = _experiment_manager_class()(
+        argparse.Namespace(), "su", env_id, str(tmp_path), eval_freq=-1, verbose=0, config=str(path),
+        hyperparams={"buffer_size": 200},  # a tiny replay instead of the preset's (1M for Atari)
+    )  # fmt: skip
+    model, _ = manager.setup_experiment()
+    assert isinstance(model, SU)
+    for name, value in preset.items():
+        if name in ("gamma", "batch_size", "target_update_interval", "sample_interval", "resample_on_episode_end",
+                    "prior_variance", "noise_variance", "covariance_scale", "n_policy_samples", "max_grad_norm",
+                    "optimize_memory_usage", "learning_starts", "gradient_steps"):  # fmt: skip
+            assert getattr(model, name) == value, name
+    if "learning_rate" in preset:
+        assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(preset["learning_rate"])
+    if "replay_buffer_class" in preset:
+        assert type(model.replay_buffer).__name__ == preset["replay_buffer_class"].rsplit(".", 1)[-1]
+    if section == "atari":
+        assert model.observation_space.shape == (4, 84, 84)  # AtariWrapper + 4 stacked frames
+    if "policy_kwargs" in preset:
+        policy_kwargs = eval(preset["policy_kwargs"], {"th": th, "sb3_bdqn": __import__("sb3_bdqn")})
+        net = model.policy.su_net
+        for name in ("net_arch", "phi_net_arch", "reward_features_dim", "psi_init"):
+            if name in policy_kwargs:
+                assert getattr(net, name) == policy_kwargs[name], name
+    model.learn(8)  # acting, the posterior callback and (with learning_starts 0) training run
+
+
+def test_su_deepsea_preset_is_su_defaults():
+    """The DeepSea-v0 preset spells out SU's defaults (the authors' tabular settings): they stay equal."""
+    import inspect
+
+    from sb3_bdqn import SU
+    from sb3_bdqn.su_policies import SUPolicy
+    from sb3_bdqn.zoo import hyperparams_file
+
+    preset = dict(yaml.safe_load(hyperparams_file("su").read_text())["DeepSea-v0"])
+    for name in ("n_timesteps", "policy", "monitor_kwargs"):
+        preset.pop(name)
+    policy_kwargs = eval(preset.pop("policy_kwargs"))
+    defaults = {name: parameter.default for name, parameter in inspect.signature(SU).parameters.items()}
+    for name, value in preset.items():
+        expected = defaults[name]
+        assert (tuple(value) if isinstance(value, list) else value) == expected, name
+    policy_defaults = {name: parameter.default for name, parameter in inspect.signature(SUPolicy).parameters.items()}
+    d = policy_defaults["reward_features_dim"]
+    assert policy_kwargs == {
+        "net_arch": [],
+        "phi_net_arch": [d],
+        "reward_features_dim": d,
+        "psi_init": policy_defaults["psi_init"],
+    }
+    assert policy_defaults["net_arch"] is None and policy_defaults["phi_net_arch"] is None  # None = [] and [d]
+    assert policy_defaults["optimizer_class"] is th.optim.Adam
