@@ -73,9 +73,9 @@ class BDQN(OffPolicyAlgorithm):
         Thompson draw (paper, Algorithm 1 line 14), or ``"mean"``, the posterior mean (authors' code).
     :param posterior_target_weights: ``W_target`` in the posterior refresh's regression targets: ``"mean"``, the
         previous posterior mean (paper, Algorithm 1), or ``"sample"``, one draw from the previous posterior shared
-        by all targets of the refresh, scaled by ``covariance_scale`` (RLSVI-style, not in the paper): the sampled error then carries over into
-        the new posterior, so uncertainty propagates along the chain of bootstrapped targets instead of staying
-        local to each (state, action). The torso loss keeps the mean.
+        by all targets of the refresh, with ``covariance_scale`` (RLSVI-style, not in the paper): the sampled
+        error then carries over into the new posterior, so uncertainty propagates along the chain of bootstrapped
+        targets instead of staying local to each (state, action). The torso loss keeps the mean.
     :param loss: ``"mse"``, the squared error of Algorithm 1 line 14 (paper and authors' code), or ``"huber"``,
         the smooth L1 loss of SB3's DQN.
     :param double_q: regression targets (torso loss and posterior) with the double-DQN action
@@ -109,6 +109,10 @@ class BDQN(OffPolicyAlgorithm):
     # Every n-th acting step also computes the mean-greedy actions, to log rollout/thompson_disagreement:
     # an unbiased estimate that keeps the per-step cost at DQN's.
     disagreement_every: int = 8
+    # Eq. 9 needs the online torso at x' too: True runs x and x' as one stacked batch (fewer kernel launches),
+    # False as two passes (no backward work for the x' rows). Same result; which is faster depends on the device
+    # and torso (benchmarks/overhead.py measures both).
+    double_q_joint_pass: bool = True
     feature_net: FeatureNetwork
     feature_net_target: FeatureNetwork
     q_net: BLRQNetwork
@@ -308,14 +312,7 @@ class BDQN(OffPolicyAlgorithm):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             # For n-step replay, discount factor is gamma**n_steps (when no early termination)
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
-            if self.double_q:
-                # One pass of the online torso over x and x' together (Eq. 9 needs phi(x') for a_hat)
-                features, next_features = self.feature_net(
-                    _concat_observations(replay_data.observations, replay_data.next_observations)
-                ).split(batch_size)
-                next_features = next_features.detach()
-            else:
-                features, next_features = self.feature_net(replay_data.observations), None
+            features, next_features = self._online_features(replay_data.observations, replay_data.next_observations)
             with th.no_grad():
                 target_q_values = self._regression_targets(
                     replay_data.next_observations, replay_data.rewards, replay_data.dones, discounts, next_features
@@ -337,6 +334,22 @@ class BDQN(OffPolicyAlgorithm):
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/loss", np.mean(losses))
+
+    def _online_features(self, observations: PyTorchObs, next_observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor | None]:
+        """
+        ``phi(x)`` (with gradient) and, for Eq. 9's ``a_hat``, ``phi(x')`` (without), from the online torso.
+
+        ``double_q_joint_pass``: one pass over x and x' stacked (one call per layer, half the launches), else
+        a gradient pass over x and a no-grad pass over x' (the backward then skips the x' rows).
+        """
+        if not self.double_q:
+            return self.feature_net(observations), None
+        if self.double_q_joint_pass:
+            features, next_features = self.feature_net(_concat_observations(observations, next_observations)).chunk(2)
+            return features, next_features.detach()
+        with th.no_grad():
+            next_features = self.feature_net(next_observations)
+        return self.feature_net(observations), next_features
 
     def _regression_targets(
         self,

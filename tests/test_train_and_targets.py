@@ -67,8 +67,10 @@ def hand_targets(model: BDQN, batch: ReplayBufferSamples, discount: th.Tensor | 
 @pytest.mark.parametrize("loss_weights", ["sample", "mean"])
 @pytest.mark.parametrize("loss", ["mse", "huber"])
 @pytest.mark.parametrize("n_step_discounts", [False, True])
-def test_train_loss(loss_weights, loss, n_step_discounts, monkeypatch):
+@pytest.mark.parametrize("joint_pass", [True, False])
+def test_train_loss(loss_weights, loss, n_step_discounts, joint_pass, monkeypatch):
     model = trained_model(loss_weights=loss_weights, loss=loss)
+    model.double_q_joint_pass = joint_pass  # one stacked pass over x and x', or two: the same loss
     # n-step replay hands per-transition discounts gamma^k (k < n where the episode ended early)
     discounts = th.tensor([[0.99**3], [0.99], [0.99**2], [0.99**3]]).repeat(8, 1) if n_step_discounts else None
     batch = fixed_batch(model, 32, discounts)
