@@ -73,22 +73,40 @@ atari:
 # Small control tasks: the zoo's DQN preset budget, periods scaled to the task with the paper's ratios
 # T_sample = T_target / 10, T_bayes = B = 10 * T_target; Adam as in the zoo's DQN presets.
 CartPole-v1:
-  n_timesteps: !!float 5e4
+  # Tuned on seeds 100-104, measured on seeds 0-4: docs/presets.md (CartPole-v1 preset), benchmarks/results/cartpole_preset.
+  # Budget: twice the zoo DQN's 5e4: at train_freq 4 / 1 gradient step this is 25k gradient steps, the zoo DQN's
+  # number at 5e4 (train_freq 256, gradient_steps 128); at 5e4 BDQN first reached 500 at 70-100% of the run.
+  n_timesteps: !!float 1e5
+  # The zoo DQN preset's policy and network (256-256 MLP, so d = 256 BLR features); Adam, SB3 DQN's optimiser.
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[256, 256], optimizer_class=th.optim.Adam)"
+  # Adam's default step size, kept constant: a linear decay to 0 (lin_1e-3) was tried and did worse (4/5 vs 5/5):
+  # every posterior refresh replaces W and the torso needs a non-zero step size to re-fit to it.
   learning_rate: !!float 1e-3
+  # The zoo DQN preset's batch size.
   batch_size: 64
-  buffer_size: 50000
+  # The zoo DQN preset's 1e5: the replay holds the whole run (as the 5e4 buffer of the former 5e4-step preset).
+  buffer_size: 100000
+  # The zoo DQN preset's warm-up (uniformly random actions); posterior_warmup then refreshes at 1000, 2000, 4000.
   learning_starts: 1000
+  # Paper Sec. VI-b and the zoo DQN preset.
   gamma: 0.99
+  # Paper Sec. VI-b: "update the network part of BDQN every 4 steps", one mini-batch.
   train_freq: 4
   gradient_steps: 1
+  # T_target: 500 env steps = 125 gradient steps, the zoo DQN's 128 gradient steps between target copies (it copies
+  # after each 256-step rollout). Tried: 1000 (3/5) and 2000 (1/3), both worse.
   target_update_interval: 500
+  # Paper Sec. VI-c: T_sample = T_target / 10.
   sample_interval: 50
+  # Paper Sec. VI-c: T_bayes = B = 10 * T_target.
   posterior_update_interval: 5000
   posterior_batch_size: 5000
+  # Paper Sec. VI-c; posterior/prior_share stays at 0.005-0.008 here (README "Tuning prior_variance": well under 0.1).
   prior_variance: 0.001
+  # Paper Sec. VI-c.
   noise_variance: 1.0
+  # SB3 DQN's smooth L1 loss, as the zoo DQN it is compared with (paper: squared error).
   loss: huber
   # The code's choice: the paper's "sample" made the posterior-mean evaluation unstable on Acrobot and collapsed
   # the features on DeepSea (docs/presets.md, docs/results.md)
@@ -165,7 +183,7 @@ MinAtar/Seaquest-v1:
 DeepSea-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
-  monitor_kwargs: "dict(info_keywords=('bad_episode', 'treasure'))"
+  monitor_kwargs: "dict(info_keywords=('bad_episode', 'treasure', 'diagonal_depth'))"
   policy_kwargs: "dict(net_arch=[64, 64], optimizer_class=th.optim.Adam)"
   learning_rate: !!float 1e-3
   batch_size: 64

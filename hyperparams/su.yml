@@ -25,7 +25,7 @@ DeepSea-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
   # bsuite's scoring: bad episodes and treasures per episode in the Monitor files, as the bdqn DeepSea preset.
-  monitor_kwargs: "dict(info_keywords=('bad_episode', 'treasure'))"
+  monitor_kwargs: "dict(info_keywords=('bad_episode', 'treasure', 'diagonal_depth'))"
   # Tabular: phi = one-hot -> ReLU(d) -> ReLU(d |A|) with |xavier| weights (phi_net_arch [d], no shared torso),
   # psi = linear from the one-hot state, weights initialised to 1; d = 20 (deepsea_su.json); Adam.
   policy_kwargs: "dict(net_arch=[], phi_net_arch=[20], reward_features_dim=20, psi_init=1.0)"

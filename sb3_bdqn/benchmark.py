@@ -74,6 +74,8 @@ RESULT_COLUMNS = (
     "treasures",
     "status",
     "run_dir",
+    "mean_diagonal_depth",
+    "stopped_early",
 )
 #: Name of the marker a finished run leaves in its folder
 MARKER = "result.json"
@@ -283,6 +285,11 @@ def run_metrics(run: RunSpec) -> dict[str, Any]:
         row["bad_episode_fraction"] = float(bad_episode_fraction(bad)[-1]) if len(bad) else math.nan
     if "treasure" in monitor:
         row["treasures"] = int(monitor["treasure"].sum())
+    if "diagonal_depth" in monitor:  # DeepSea: steps on the diagonal per episode (uniform random play: ~1)
+        row["mean_diagonal_depth"] = float(monitor["diagonal_depth"].mean()) if len(monitor) else math.nan
+    # A callback (e.g. sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved) ended training before the budget: the
+    # run is finished all the same (the zoo saved it and exited 0)
+    row["stopped_early"] = bool(row["timesteps"] < run.budget)
     return row
 
 

@@ -215,12 +215,13 @@ def test_episodes_to_solve() -> None:
     flags = [1] * 9 + [0, 0, 0]  # running fractions: 1, ..., 1, 0.9, 9/11, 0.75
     # Strict inequality, 1-based episode numbers
     assert episodes_to_solve(flags, threshold=0.9) == 11
-    assert episodes_to_solve(flags) == 12  # bsuite default threshold 0.8
+    assert episodes_to_solve(flags) == 11  # bsuite's default threshold 0.9
+    assert episodes_to_solve(flags, threshold=0.8) == 12
     assert episodes_to_solve(flags, threshold=0.7) is None
     assert episodes_to_solve(flags, threshold=0.8, num_episodes=11) is None
     assert episodes_to_solve([1] * 50) is None
     assert episodes_to_solve([]) is None
-    assert episodes_to_solve([0, 1, 1, 1]) == 1  # first episode good -> fraction 0 < 0.8
+    assert episodes_to_solve([0, 1, 1, 1]) == 1  # first episode good -> fraction 0 < 0.9
 
 
 def test_deep_sea_score() -> None:
@@ -230,3 +231,122 @@ def test_deep_sea_score() -> None:
     assert not beats_dithering(None, size=10)
     assert deep_sea_score({10: 50, 12: None, 14: 20_000, 16: 5}) == pytest.approx(0.5)
     assert deep_sea_score({}) == 0.0
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# Depth on the diagonal, bsuite's logging schedule, stop-once-solved (issue 8, item 4)
+# ----------------------------------------------------------------------------------------------------------------------
+def test_diagonal_depth() -> None:
+    env = DeepSea(size=6)
+    assert run_episode(env, right_action)[2]["diagonal_depth"] == 6  # reached the bottom on the diagonal
+    assert run_episode(env, left_action)[2]["diagonal_depth"] == 0
+    # right, right, left on the diagonal, then right: off the diagonal for good, the depth stays 2
+    moves = iter([right_action, right_action, left_action, right_action, right_action, right_action])
+    _, _, info = run_episode(env, lambda e: next(moves)(e))
+    assert info["diagonal_depth"] == 2 and info["bad_episode"] == 1
+    # Deterministic: depth N <=> not bad <=> treasure
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        _, _, info = run_episode(env, lambda e: int(rng.integers(2)))
+        assert (info["diagonal_depth"] == 6) == (info["bad_episode"] == 0) == (info["treasure"] == 1)
+
+
+def test_diagonal_depth_uniform_random_mean() -> None:
+    size, n_episodes = 8, 4000
+    env = DeepSea(size=size)
+    env.action_space.seed(0)
+    depths = [run_episode(env, lambda e: int(e.action_space.sample()))[2]["diagonal_depth"] for _ in range(n_episodes)]
+    # P(depth >= k) = 2^-k: mean 1 - 2^-N, standard deviation about sqrt(2)
+    assert abs(np.mean(depths) - (1 - 2**-size)) < 4 * np.sqrt(2 / n_episodes)
+
+
+def test_diagonal_depth_stochastic_failed_right_leaves_diagonal() -> None:
+    env = DeepSea(size=20, deterministic=False)
+    for seed in range(20):
+        _, _, info = run_episode(env, right_action, seed=seed)
+        # Always "right": never bad; the first failed move (prob 1/N each) ends the run on the diagonal
+        assert info["bad_episode"] == 0
+        assert (info["diagonal_depth"] == 20) == (info["treasure"] == 1)
+
+
+def test_monitor_records_diagonal_depth(tmp_path) -> None:
+    keys = ("bad_episode", "treasure", "diagonal_depth")
+    env = Monitor(DeepSea(size=4), filename=str(tmp_path / "log"), info_keywords=keys)
+    deep_sea = env.unwrapped
+    assert isinstance(deep_sea, DeepSea)
+    for choose in (right_action, left_action):
+        env.reset()
+        done = False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(choose(deep_sea))
+            done = terminated or truncated
+    env.close()
+    with open(tmp_path / "log.monitor.csv") as file:
+        file.readline()
+        rows = list(csv.DictReader(file))
+    assert [int(row["diagonal_depth"]) for row in rows] == [4, 0]
+
+
+def test_bsuite_logged_episodes() -> None:
+    from sb3_bdqn.envs.deep_sea_scoring import bsuite_logged_episodes, is_bsuite_logged
+
+    expected = [*range(1, 11), 12, 14, 17, 20, 25, 30, 40, 50, 60, 70, 80, 90, 100, 120, 140, 170, 200, 250, 300]
+    np.testing.assert_array_equal(bsuite_logged_episodes(300), expected)
+    logged = bsuite_logged_episodes(10_000)
+    assert logged[-1] == 10_000 and len(logged) == 49 and 1400 in logged and 1700 in logged and 1100 not in logged
+    assert not is_bsuite_logged(0)
+    # bsuite's own solve time is the first logged episode below the threshold
+    flags = [1] * 9 + [0] * 3  # per-episode crossing of 0.9 at 11, of 0.8 at 12
+    assert episodes_to_solve(flags, threshold=0.9, logged_only=True) == 12
+    flags = [1] * 9 + [0] * 2 + [1] * 2  # 9/11 < 0.9 at 11, 10/12 < 0.9 at 12 (logged), 11/13 < 0.9
+    assert episodes_to_solve(flags, threshold=0.9) == 11
+    assert episodes_to_solve(flags, threshold=0.9, logged_only=True) == 12
+    assert episodes_to_solve([1] * 10 + [0] + [1] * 5, threshold=0.912, logged_only=True) is None  # 10/11 only
+
+
+def _stop_callback_run(thresholds, logged_only: bool, flags) -> tuple[int | None, int]:
+    """Feed per-episode bad flags to the callback as a 2-env VecEnv would; return (solved_at, steps seen)."""
+    from sb3_bdqn.envs.deep_sea_scoring import StopWhenDeepSeaSolved
+
+    callback = StopWhenDeepSeaSolved(thresholds=thresholds, logged_only=logged_only)
+    steps = 0
+    for start in range(0, len(flags), 2):
+        pair = flags[start : start + 2]
+        callback.locals = {
+            "dones": np.array([True] * len(pair)),
+            "infos": [{"bad_episode": flag} for flag in pair],
+        }
+        steps += 1
+        if not callback._on_step():
+            break
+    return callback.solved_at, steps
+
+
+def test_stop_when_solved_callback() -> None:
+    flags = [1] * 9 + [0] * 20
+    assert _stop_callback_run(0.9, False, flags) == (11, 6)
+    assert _stop_callback_run([0.9, 0.8], False, flags) == (12, 6)
+    assert _stop_callback_run(0.8, True, flags) == (12, 6)
+    flags = [1] * 9 + [0] * 2 + [1] * 10
+    assert _stop_callback_run(0.9, True, flags) == (12, 6)
+    assert _stop_callback_run(0.5, False, [1] * 30) == (None, 15)
+    # Steps without an episode end, and infos without the DeepSea keys, are ignored
+    from sb3_bdqn.envs.deep_sea_scoring import StopWhenDeepSeaSolved
+
+    callback = StopWhenDeepSeaSolved()
+    callback.locals = {"dones": np.array([False, True]), "infos": [{"bad_episode": 0}, {}]}
+    assert callback._on_step() and callback.n_episodes == 0
+
+
+def test_stop_when_solved_ends_learning() -> None:
+    from stable_baselines3 import DQN
+
+    from sb3_bdqn.envs.deep_sea_scoring import StopWhenDeepSeaSolved
+
+    env = Monitor(DeepSea(size=4))
+    model = DQN("MlpPolicy", env, learning_starts=10_000, exploration_initial_eps=1.0, seed=0)
+    callback = StopWhenDeepSeaSolved(thresholds=0.99)  # uniform random at N=4: the first good episode
+    model.learn(4 * 500, callback=callback)
+    assert callback.solved_at is not None and model.num_timesteps == 4 * callback.solved_at
+    episodes = env.get_episode_rewards()
+    assert len(episodes) == callback.solved_at

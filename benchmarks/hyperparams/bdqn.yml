@@ -4,7 +4,7 @@
 DeepSea-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
-  monitor_kwargs: "dict(info_keywords=('bad_episode', 'treasure'))"
+  monitor_kwargs: "dict(info_keywords=('bad_episode', 'treasure', 'diagonal_depth'))"
   policy_kwargs: "dict(net_arch=[64, 64], optimizer_class=th.optim.Adam)"
   learning_rate: !!float 1e-3
   batch_size: 64

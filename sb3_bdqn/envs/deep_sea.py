@@ -26,6 +26,13 @@ that does not depend on ``bsuite`` / ``dm_env``. The dynamics, rewards and the
   succeeds with probability ``1 - 1/N`` (the move cost is paid anyway) and N(0, 1) noise is added to
   the reward of the final transition from the two end columns (column 0 or N - 1 of the last row).
 - After the last step the observation is all zeros (bsuite's "end of episode null observation").
+- Not in bsuite (a diagnostic of this port): the *depth on the diagonal* of an episode, the number of steps the
+  agent moved "right" from a diagonal cell and stayed on the diagonal (``row == column``), i.e. how far down the
+  optimal trajectory it got before leaving it (0 .. N; N = reached the bottom-right cell and the treasure in the
+  deterministic version). The column can never catch up with the row again once it fell behind, so the agent leaves
+  the diagonal at most once. Under uniformly random play P(depth >= k) = 2^-k, so the mean depth is
+  ``1 - 2^-N`` (about 1); a "right" whose move fails in the stochastic version also ends the run on the diagonal,
+  except from the bottom-right cell (its treasure is paid anyway), so depth N <=> treasure.
 """
 
 import warnings
@@ -54,8 +61,10 @@ class DeepSea(gym.Env[np.ndarray, np.int64]):
     - ``"is_success"``: ``bool(treasure)``, so that SB3 logs ``rollout/success_rate``
     - ``"total_bad_episodes"``: number of bad episodes since construction (bsuite's ``bsuite_info``)
     - ``"denoised_return"``: number of treasures collected since construction (bsuite's ``bsuite_info``)
+    - ``"diagonal_depth"``: steps the agent stayed on the diagonal before leaving it or reaching the bottom
+      (0 .. ``size``; uniformly random play averages ``1 - 2 ** -size``; not a bsuite quantity)
 
-    Use ``Monitor(env, info_keywords=("bad_episode", "treasure"))`` to record them per episode.
+    Use ``Monitor(env, info_keywords=("bad_episode", "treasure", "diagonal_depth"))`` to record them per episode.
 
     :param size: ``N``, the side of the ``N x N`` grid (also the episode length)
     :param deterministic: Whether transitions are deterministic (default) or "windy", i.e. the "right"
@@ -120,6 +129,8 @@ class DeepSea(gym.Env[np.ndarray, np.int64]):
         self._column = 0
         self._bad_episode = False
         self._treasure = False
+        self._on_diagonal = True
+        self._diagonal_depth = 0
         self.total_bad_episodes = 0
         self.denoised_return = 0.0
 
@@ -153,6 +164,8 @@ class DeepSea(gym.Env[np.ndarray, np.int64]):
         self._column = 0
         self._bad_episode = False
         self._treasure = False
+        self._on_diagonal = True
+        self._diagonal_depth = 0
         return self._get_observation(), {}
 
     def step(self, action: np.int64 | int) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -179,14 +192,24 @@ class DeepSea(gym.Env[np.ndarray, np.int64]):
                 reward += float(self.np_random.standard_normal())
 
         # Transition dynamics
+        moved_right = False
         if action_right:
             if self.deterministic or self.np_random.random() > 1 / self.size:
                 self._column = min(self._column + 1, self.size - 1)
+                moved_right = True
             reward -= self.unscaled_move_cost / self.size
         else:
             if self._row == self._column:  # The agent was on the optimal path and went wrong
                 self._bad_episode = True
             self._column = max(self._column - 1, 0)
+        # Depth on the diagonal: a successful "right" from a diagonal cell keeps the agent on it; "right" from the
+        # last diagonal cell (the treasure, paid even when the move fails) reaches the bottom; anything else leaves
+        # the diagonal for the rest of the episode.
+        if self._on_diagonal:
+            if moved_right or (action_right and self._column == self.size - 1):
+                self._diagonal_depth += 1
+            else:
+                self._on_diagonal = False
         self._row += 1
 
         terminated = self._row == self.size
@@ -199,6 +222,7 @@ class DeepSea(gym.Env[np.ndarray, np.int64]):
                 "is_success": self._treasure,
                 "total_bad_episodes": self.total_bad_episodes,
                 "denoised_return": self.denoised_return,
+                "diagonal_depth": self._diagonal_depth,
             }
         return self._get_observation(), reward, terminated, False, info
 
