@@ -225,6 +225,9 @@ def plot(runs: Sequence[Run], path: Path, title: str = "DeepSea: episodes to sol
     ax.axhline(BSUITE_NUM_EPISODES, color="black", linestyle="-.", linewidth=0.8, label="10,000 episodes")
     ax.set(xscale="log", yscale="log", xlabel="N (DeepSea size)", ylabel="episodes to solve", title=title)
     ax.set_ylim(1, 1e6)
+    ticks = [size for size in (10, 15, 20, 30, 40, 50) if grid[0] <= size <= grid[-1]]
+    ax.set_xticks(ticks, [str(size) for size in ticks])
+    ax.minorticks_off()
     ax.legend(fontsize=7, loc="upper left")
     ax.grid(True, which="both", alpha=0.3)
     ax_depth.axhline(1.0, color="grey", linestyle="--", label="uniform random (~1)")
