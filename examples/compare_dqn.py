@@ -1,32 +1,39 @@
 """
-Train BDQN and SB3's DQN on the same task and print both evaluation scores.
+Train BDQN and SB3's DQN on CartPole-v1 with the same seed and budget, then print both evaluation returns.
 
-    python examples/compare_dqn.py                  # BDQN and DQN on CartPole-v1, seed 0
-    python examples/compare_dqn.py --algos bdqn     # BDQN only (the quickstart's main job)
+    python examples/compare_dqn.py                    # BDQN and DQN, seed 0 (what `make demo` runs)
+    python examples/compare_dqn.py --algos bdqn       # BDQN only
+    python examples/compare_dqn.py --save models/     # also save models/bdqn.zip, models/dqn.zip
+    python examples/compare_dqn.py --load models/     # evaluate saved models only (no training)
 
-The settings are the CartPole-v1 presets of ``hyperparams/bdqn.yml`` and rl-zoo3's ``dqn.yml``
-(``tests/test_examples.py`` checks that they stay equal).
+Settings: the CartPole-v1 presets of ``hyperparams/bdqn.yml`` (BDQN) and rl-zoo3's ``hyperparams/dqn.yml``
+(DQN), both trained for BDQN's budget; ``tests/test_examples.py`` checks that they stay equal to the yml files.
+The evaluation is the zoo's protocol: deterministic (BDQN: greedy on the posterior mean; DQN: greedy on its
+Q-values) on an evaluation environment seeded with the run's seed, so two runs print the same returns (same
+machine, torch build and thread count: training is seeded too).
 """
 
 import argparse
 import time
+from pathlib import Path
 
-import gymnasium as gym
+import numpy as np
 import torch as th
 from stable_baselines3 import DQN
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
 
 from sb3_bdqn import BDQN
 
 ENV_ID = "CartPole-v1"
-N_TIMESTEPS = 50_000
+N_TIMESTEPS = 100_000
 
 BDQN_KWARGS = dict(
     policy_kwargs=dict(net_arch=[256, 256], optimizer_class=th.optim.Adam),
     learning_rate=1e-3,
     batch_size=64,
-    buffer_size=50_000,
+    buffer_size=100_000,
     learning_starts=1_000,
     gamma=0.99,
     train_freq=4,
@@ -41,7 +48,7 @@ BDQN_KWARGS = dict(
     loss_weights="mean",
 )
 
-# rl-zoo3's DQN preset for CartPole-v1
+# rl-zoo3's DQN preset for CartPole-v1 (its n_timesteps, 5e4, is replaced by BDQN's budget)
 DQN_KWARGS = dict(
     policy_kwargs=dict(net_arch=[256, 256]),
     learning_rate=2.3e-3,
@@ -56,31 +63,56 @@ DQN_KWARGS = dict(
     exploration_final_eps=0.04,
 )
 
+ALGOS: dict[str, tuple[type[BaseAlgorithm], dict]] = {"bdqn": (BDQN, BDQN_KWARGS), "dqn": (DQN, DQN_KWARGS)}
+
+
+def evaluate(model: BaseAlgorithm, seed: int, n_episodes: int) -> tuple[float, float]:
+    """Deterministic evaluation on a fresh environment seeded with ``seed`` (the zoo seeds its eval env the same way)."""
+    env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=n_episodes, deterministic=True, return_episode_rewards=True)
+    env.close()
+    return float(np.mean(returns)), float(np.std(returns))
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algos", nargs="+", choices=["bdqn", "dqn"], default=["bdqn", "dqn"])
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--algos", nargs="+", choices=list(ALGOS), default=list(ALGOS))
+    parser.add_argument("--seed", type=int, default=0, help="training and evaluation seed")
     parser.add_argument("--n-timesteps", type=int, default=N_TIMESTEPS)
     parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (the zoo's --num-threads)")
+    parser.add_argument("--save", type=Path, default=None, help="folder to save the trained models in")
+    parser.add_argument(
+        "--load",
+        type=Path,
+        default=None,
+        help="evaluate the models saved in this folder (with their training seed), no training",
+    )
     args = parser.parse_args()
+    th.set_num_threads(args.num_threads)
+    if args.save is not None:
+        args.save.mkdir(parents=True, exist_ok=True)
 
-    scores = {}
+    lines = []
     for name in args.algos:
-        algo, kwargs = (BDQN, BDQN_KWARGS) if name == "bdqn" else (DQN, DQN_KWARGS)
-        model = algo("MlpPolicy", ENV_ID, seed=args.seed, **kwargs)  # type: ignore[arg-type]
-        start = time.perf_counter()
-        print(f"Training {algo.__name__} on {ENV_ID} for {args.n_timesteps} steps (seed {args.seed})")
-        model.learn(args.n_timesteps, progress_bar=True)
-        elapsed = time.perf_counter() - start
-        # BDQN evaluates greedily on the posterior mean, DQN greedily on its Q-values
-        mean, std = evaluate_policy(model, Monitor(gym.make(ENV_ID)), n_eval_episodes=args.eval_episodes)
-        scores[algo.__name__] = (mean, std, elapsed)
-    for name, (mean, std, elapsed) in scores.items():
-        print(
-            f"{name:5s} {ENV_ID}: evaluation return {mean:7.1f} +/- {std:5.1f} "
-            f"over {args.eval_episodes} episodes ({elapsed:.0f} s)"
+        algo, kwargs = ALGOS[name]
+        if args.load is not None:
+            model = algo.load(args.load / f"{name}.zip", device="cpu")
+        else:
+            print(f"Training {algo.__name__} on {ENV_ID} for {args.n_timesteps} steps (seed {args.seed})", flush=True)
+            model = algo("MlpPolicy", ENV_ID, seed=args.seed, device="cpu", **kwargs)
+            start = time.perf_counter()
+            model.learn(args.n_timesteps, progress_bar=True)
+            print(f"{algo.__name__} trained in {time.perf_counter() - start:.0f} s", flush=True)
+            if args.save is not None:
+                model.save(args.save / f"{name}.zip")
+        seed = args.seed if model.seed is None else model.seed  # a loaded model keeps its training seed
+        mean, std = evaluate(model, seed, args.eval_episodes)
+        lines.append(
+            f"{algo.__name__:5s} {ENV_ID}: evaluation return {mean:6.1f} +/- {std:5.1f} "
+            f"over {args.eval_episodes} episodes (seed {seed}, {model.num_timesteps} steps)"
         )
+    print("\n".join(lines))
 
 
 if __name__ == "__main__":
