@@ -1,7 +1,8 @@
 """
 DeepSea scaling report: bsuite's score and episodes to solve against N, from the comparison harness's output.
 
-Reads ``results.csv`` of one or more harness folders (``python -m sb3_bdqn.benchmark ... --out OUT``) and the
+Reads ``results.csv`` of one or more harness folders (``python -m sb3_bdqn.benchmark ... --out OUT``; without one,
+e.g. while the sweep runs, the finished runs' ``result.json`` markers) and the
 Monitor log (``0.monitor.csv``: ``bad_episode`` and, when recorded, ``diagonal_depth``) of each finished DeepSea run,
 and prints per algorithm (``algo``, or ``algo (folder)`` when several folders are given):
 
@@ -90,7 +91,7 @@ def load_runs(folders: Sequence[Path], every_episode: bool = False) -> list[Run]
     csv_paths = [folder if folder.suffix == ".csv" else folder / "results.csv" for folder in folders]
     for csv_path in csv_paths:
         out = csv_path.parent
-        table = pd.read_csv(csv_path)
+        table = pd.read_csv(csv_path) if csv_path.is_file() else rows_from_markers(out)
         for _, row in table.iterrows():
             if not str(row.get("status", "")).startswith("done") or row["env_id"] != "DeepSea-v0":
                 continue
@@ -115,6 +116,33 @@ def load_runs(folders: Sequence[Path], every_episode: bool = False) -> list[Run]
                 run.mean_depth_before_solved = float(before.mean()) if before.size else math.nan
             runs.append(run)
     return runs
+
+
+def rows_from_markers(out: Path) -> pd.DataFrame:
+    """
+    ``results.csv``'s columns used here, from the finished runs' ``result.json`` markers (a sweep still running has
+    no ``results.csv`` yet: the harness writes it at the end, or with ``--analyze-only``).
+
+    :param out: harness output folder
+    :return: one row per finished DeepSea run in ``out/logs/<algo>/DeepSea-v0_size<N>_<K>/``
+    """
+    rows = []
+    for marker in sorted(out.glob("logs/*/DeepSea-v0_size*_*/result.json")):
+        run_dir = marker.parent
+        size_text, _, k_text = run_dir.name.removeprefix("DeepSea-v0_size").partition("_")
+        if not (size_text.isdigit() and k_text.isdigit()):
+            continue  # other env kwargs than size
+        content = json.loads(marker.read_text())
+        command = [str(item) for item in content.get("command", [])]
+        size = int(size_text)
+        budget = int(command[command.index("-n") + 1]) if "-n" in command else BSUITE_NUM_EPISODES * size
+        rows.append(
+            dict(algo=run_dir.parent.name, env_id="DeepSea-v0", env_kwargs=json.dumps({"size": size}))
+            | dict(seed=int(k_text) - 1, budget=budget, wall_clock_s=content.get("wall_clock_s", math.nan))
+            | dict(status="done", run_dir=str(run_dir))
+        )
+    columns = ["algo", "env_id", "env_kwargs", "seed", "budget", "wall_clock_s", "status", "run_dir"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def _monitor_path(out: Path, algo: str, run_dir: str, size: int, seed: int) -> Path:
@@ -142,6 +170,11 @@ def scores(runs: Sequence[Run], sizes: Sequence[int], threshold: float) -> dict[
     }
 
 
+def _nanmean(values: Sequence[float]) -> float:
+    finite = [value for value in values if math.isfinite(value)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
 def _fmt(value: float, digits: int = 0) -> str:
     if value is None or not math.isfinite(value):
         return "-" if value is None or math.isnan(value) else "not solved"
@@ -157,7 +190,7 @@ def report(runs: Sequence[Run], sizes: Sequence[int], every_episode: bool = Fals
         f"2^N + {BSUITE_FORGIVENESS:g} episodes and within the budget; score = fraction of the {len(sizes)} sizes of the",
         f"sweep ({min(sizes)}..{max(sizes)}) that count, mean over seeds [per seed]; sizes not run count as failures.",
         "",
-        "| algo | sizes run | runs | score @0.9 | score @0.8 | score @0.9 over sizes run | wall-clock h (sum) |",
+        "| algo | sizes run | runs | score @0.9 | score @0.8 | runs that count @0.9 | wall-clock h (sum) |",
         "|---|---|---|---|---|---|---|",
     ]
     algos = list(dict.fromkeys(run.algo for run in runs))
@@ -168,8 +201,7 @@ def report(runs: Sequence[Run], sizes: Sequence[int], every_episode: bool = Fals
         for threshold in THRESHOLDS:
             per_seed = scores(part, sizes, threshold)
             cells.append(f"{np.mean(list(per_seed.values())):.3f} [{', '.join(f'{v:.3f}' for v in per_seed.values())}]")
-        over_run = scores(part, run_sizes, 0.9)
-        cells.append(f"{np.mean(list(over_run.values())):.3f}")
+        cells.append(f"{sum(run.counts(0.9) for run in part)}/{len(part)}")
         cells.append(f"{np.nansum([run.wall_clock_s for run in part]) / 3600:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     for algo in algos:
@@ -185,8 +217,8 @@ def report(runs: Sequence[Run], sizes: Sequence[int], every_episode: bool = Fals
             seed_text = {t: ", ".join(_fmt(float(r.solved_at[t] or math.inf)) for r in at) for t in THRESHOLDS}
             cells = [str(size), str(len(at)), _fmt(median_solved([run.solved_at[0.9] for run in at]))]
             cells += [seed_text[0.9], seed_text[0.8], f"{sum(run.counts(0.9) for run in at)}/{len(at)}"]
-            cells.append(_fmt(float(np.mean([run.mean_depth for run in at])), 2))
-            cells.append(_fmt(float(np.mean([run.mean_depth_before_solved for run in at])), 2))
+            cells.append(_fmt(_nanmean([run.mean_depth for run in at]), 2))
+            cells.append(_fmt(_nanmean([run.mean_depth_before_solved for run in at]), 2))
             cells.append(", ".join(str(run.episodes) for run in at))
             cells.append(", ".join(_fmt(run.wall_clock_s) for run in at))
             lines.append("| " + " | ".join(cells) + " |")
@@ -217,8 +249,9 @@ def plot(runs: Sequence[Run], path: Path, title: str = "DeepSea: episodes to sol
         finite = [(size, value) for size, value in zip(sizes, medians, strict=True) if math.isfinite(value)]
         if finite:
             ax.plot(*zip(*finite, strict=True), color=color, marker="o", label=f"{algo} (median over seeds)")
-        depth = [np.nanmean([run.mean_depth_before_solved for run in part if run.size == size]) for size in sizes]
-        ax_depth.plot(sizes, depth, color=color, marker="o", label=algo)
+        depth = [_nanmean([run.mean_depth_before_solved for run in part if run.size == size]) for size in sizes]
+        if any(math.isfinite(value) for value in depth):
+            ax_depth.plot(sizes, depth, color=color, marker="o", label=algo)
     for (label, coefficient, exponent), style in zip(REFERENCES, ("--", ":"), strict=True):
         ax.plot(grid, coefficient * grid**exponent, color="grey", linestyle=style, label=label)
     ax.plot(grid, 2**grid + BSUITE_FORGIVENESS, color="black", linewidth=0.8, label="$2^N + 100$ (bsuite's limit)")

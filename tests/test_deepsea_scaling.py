@@ -83,3 +83,17 @@ def test_scaling_report_and_plot(tmp_path: Path, scaling: dict) -> None:
     assert "0.048 [0.095, 0.000]" in report  # mean over seeds at 0.9: (2/21 + 0) / 2
     assert "| 10 | 2 | not solved | 12, not solved |" in report
     assert png.stat().st_size > 10_000
+
+
+def test_scaling_without_results_csv(tmp_path: Path, scaling: dict) -> None:
+    """A sweep still running has no results.csv: the finished runs' result.json markers stand in."""
+    out = tmp_path / "sweep"
+    row = write_run(out, "bdqn", 10, 2, [1] * 9 + [0] * 5)
+    marker = dict(wall_clock_s=12.5, command=["python", "-c", "...", "--algo", "bdqn", "-n", "30000"])
+    (Path(row["run_dir"]) / "result.json").write_text(json.dumps(marker))
+    (out / "logs" / "bdqn" / "DeepSea-v0_size10_3_unfinished").mkdir()  # no marker, ignored
+    [run] = scaling["load_runs"]([out])
+    assert (run.algo, run.size, run.seed, run.budget_episodes, run.wall_clock_s) == ("bdqn", 10, 2, 3000, 12.5)
+    assert run.solved_at[0.9] == 12 and math.isnan(run.mean_depth)
+    # Two folders: algorithms labelled by folder
+    assert {r.algo for r in scaling["load_runs"]([out, out])} == {"bdqn (sweep)"}
