@@ -256,6 +256,8 @@ def plot(runs: Sequence[Run], path: Path, title: str = "DeepSea: episodes to sol
         ax.plot(grid, coefficient * grid**exponent, color="grey", linestyle=style, label=label)
     ax.plot(grid, 2**grid + BSUITE_FORGIVENESS, color="black", linewidth=0.8, label="$2^N + 100$ (bsuite's limit)")
     ax.axhline(BSUITE_NUM_EPISODES, color="black", linestyle="-.", linewidth=0.8, label="10,000 episodes")
+    ax.scatter([], [], color="grey", marker="^", facecolors="none", label="not solved (at its last episode)")
+    ax.scatter([], [], color="grey", alpha=0.5, s=18, label="one seed")
     ax.set(xscale="log", yscale="log", xlabel="N (DeepSea size)", ylabel="episodes to solve", title=title)
     ax.set_ylim(1, 1e6)
     ticks = [size for size in (10, 15, 20, 30, 40, 50) if grid[0] <= size <= grid[-1]]
