@@ -69,10 +69,10 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> di
     # would otherwise restart with every timed learn() call. DDQN has BDQN's number of forward passes per
     # gradient step (Eq. 9 needs the online torso at x' too), so BDQN / DDQN isolates the BLR machinery.
     epsilon: dict[str, Any] = dict(exploration_initial_eps=0.05, exploration_final_eps=0.05)
-    two_passes = BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs)
-    two_passes.double_q_joint_pass = False
+    joint, two_passes = (BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs) for _ in range(2))
+    joint.double_q_joint_pass, two_passes.double_q_joint_pass = True, False
     models: dict[str, BaseAlgorithm] = {
-        "bdqn": BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs),
+        "bdqn": joint,
         "bdqn_two_passes": two_passes,
         "bdqn_max": BDQN("MlpPolicy", make_env(env_id), double_q=False, **bdqn_kwargs),
         "dqn": DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
@@ -260,7 +260,7 @@ def main() -> None:
             f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32, "
             f"DQN epsilon 0.05, BDQN T_sample 100, T_bayes = B = 10k, {args.threads} torch threads. "
             "DDQN and BDQN (double_q=True, Eq. 9) need one more torso forward per gradient step than DQN; "
-            "BDQN runs it stacked with x (double_q_joint_pass, the default) or as a second pass."
+            "BDQN runs it stacked with x (double_q_joint_pass=True; default on GPUs) or as a second pass (default on CPU)."
         )
         for env_id in args.envs:
             policy_kwargs = cases[env_id]
@@ -270,9 +270,10 @@ def main() -> None:
             )
             print(
                 f"  {env_id:20s} ms/step DQN {1e3 * dqn.mean():.3f}, DDQN {1e3 * ddqn.mean():.3f}, "
-                f"BDQN {1e3 * bdqn.mean():.3f}, BDQN two passes {1e3 * two.mean():.3f}, "
+                f"BDQN stacked pass {1e3 * bdqn.mean():.3f}, BDQN two passes {1e3 * two.mean():.3f}, "
                 f"BDQN double_q=False {1e3 * bdqn_max.mean():.3f}\n"
-                f"  {'':20s} BDQN/DQN {bdqn.sum() / dqn.sum():.3f} (rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}), "
+                f"  {'':20s} BDQN stacked/DQN {bdqn.sum() / dqn.sum():.3f} "
+                f"(rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}), "
                 f"BDQN two passes/DQN {two.sum() / dqn.sum():.3f}, BDQN/DDQN {bdqn.sum() / ddqn.sum():.3f}, "
                 f"BDQN double_q=False / DQN {bdqn_max.sum() / dqn.sum():.3f}"
             )

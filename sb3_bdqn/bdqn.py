@@ -109,10 +109,10 @@ class BDQN(OffPolicyAlgorithm):
     # Every n-th acting step also computes the mean-greedy actions, to log rollout/thompson_disagreement:
     # an unbiased estimate that keeps the per-step cost at DQN's.
     disagreement_every: int = 8
-    # Eq. 9 needs the online torso at x' too: True runs x and x' as one stacked batch (fewer kernel launches),
-    # False as two passes (no backward work for the x' rows). Same result; which is faster depends on the device
-    # and torso (benchmarks/overhead.py measures both).
-    double_q_joint_pass: bool = True
+    # Eq. 9 needs the online torso at x' too: True runs x and x' as one stacked batch (half the kernel launches),
+    # False as two passes (no backward work for the x' rows). Same result. None: stacked on accelerators, where
+    # small batches are launch-bound; two passes on CPU, where they measured faster (benchmarks/overhead.py).
+    double_q_joint_pass: bool | None = None
     feature_net: FeatureNetwork
     feature_net_target: FeatureNetwork
     q_net: BLRQNetwork
@@ -339,12 +339,13 @@ class BDQN(OffPolicyAlgorithm):
         """
         ``phi(x)`` (with gradient) and, for Eq. 9's ``a_hat``, ``phi(x')`` (without), from the online torso.
 
-        ``double_q_joint_pass``: one pass over x and x' stacked (one call per layer, half the launches), else
+        ``double_q_joint_pass``: one pass over x and x' stacked (one call per layer, half the launches), or
         a gradient pass over x and a no-grad pass over x' (the backward then skips the x' rows).
         """
         if not self.double_q:
             return self.feature_net(observations), None
-        if self.double_q_joint_pass:
+        joint = self.device.type != "cpu" if self.double_q_joint_pass is None else self.double_q_joint_pass
+        if joint:
             features, next_features = self.feature_net(_concat_observations(observations, next_observations)).chunk(2)
             return features, next_features.detach()
         with th.no_grad():

@@ -205,3 +205,22 @@ def test_rlsvi_style_targets_use_one_draw_of_the_previous_posterior(monkeypatch)
         phi, y = features[actions == action], targets[actions == action]
         mean = np.linalg.solve(phi.T @ phi / 0.3 + np.eye(16) / 0.5, phi.T @ y / 0.3)
         np.testing.assert_allclose(head.posterior_mean[action].numpy(), mean, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize(("joint_pass", "expected_rows"), [(None, [32, 32]), (False, [32, 32]), (True, [64])])
+def test_double_q_pass_layout(joint_pass, expected_rows, monkeypatch):
+    # None (default) on CPU: a gradient pass over x and a no-grad pass over x'; True: one stacked pass
+    model = trained_model()
+    model.double_q_joint_pass = joint_pass
+    batch = fixed_batch(model, 32)
+    rows: list[int] = []
+    forward = model.feature_net.forward
+
+    def spy(obs: th.Tensor) -> th.Tensor:
+        rows.append(obs.shape[0])
+        return forward(obs)
+
+    monkeypatch.setattr(model.feature_net, "forward", spy)
+    features, next_features = model._online_features(batch.observations, batch.next_observations)
+    assert rows == expected_rows and features.requires_grad and next_features is not None
+    assert not next_features.requires_grad
