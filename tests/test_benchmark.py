@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 pytest.importorskip("rl_zoo3")
 pytest.importorskip("rliable")
@@ -76,7 +77,10 @@ def test_env_spec_parsing() -> None:
 
 def test_preset_budget_uses_the_zoos_sections() -> None:
     # env id section, else `atari` for Atari ids (the zoo's ExperimentManager.is_atari), else `default`
-    assert benchmark.preset_budget("bdqn", "CartPole-v1", None) == 50_000
+    with open(ROOT / "hyperparams" / "bdqn.yml") as file:
+        cartpole_budget = int(float(yaml.safe_load(file)["CartPole-v1"]["n_timesteps"]))
+    assert cartpole_budget != 1_000_000  # differs from the `default` section's, so the check can fail
+    assert benchmark.preset_budget("bdqn", "CartPole-v1", None) == cartpole_budget
     assert benchmark.preset_budget("bdqn", "PongNoFrameskip-v4", None) == 10_000_000
     assert benchmark.preset_budget("dqn", "PongNoFrameskip-v4", None) == 10_000_000  # the zoo's dqn.yml
     assert benchmark.preset_budget("bdqn", "MountainCar-v0", None) == 1_000_000
