@@ -16,9 +16,10 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[atari,minatar,zoo,benchmark,ray,test]"
 	touch $@
 
-# The main job: train BDQN on CartPole-v1 with a progress bar, then print its evaluation.
+# The main job: train BDQN and SB3's DQN on CartPole-v1 (same seed, same budget: the preset's 1e5 steps) with
+# progress bars, then print both evaluations (deterministic, on a seeded evaluation env: reruns print the same returns).
 demo: setup
-	$(BIN)/python examples/compare_dqn.py --algos bdqn
+	OMP_NUM_THREADS=1 $(BIN)/python examples/compare_dqn.py
 
 # The default test run (what CI runs).
 test: setup
