@@ -80,8 +80,8 @@ CartPole-v1:
   # The zoo DQN preset's policy and network (256-256 MLP, so d = 256 BLR features); Adam, SB3 DQN's optimiser.
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[256, 256], optimizer_class=th.optim.Adam)"
-  # Adam's default step size, kept constant: a linear decay to 0 (lin_1e-3) was tried and did worse (4/5 vs 5/5):
-  # every posterior refresh replaces W and the torso needs a non-zero step size to re-fit to it.
+  # Adam's default step size, kept constant: a linear decay to 0 (lin_1e-3) was tried and did worse (4/5 vs 5/5,
+  # with either B): every posterior refresh replaces W and the torso needs a non-zero step size to re-fit to it.
   learning_rate: !!float 1e-3
   # The zoo DQN preset's batch size.
   batch_size: 64
@@ -95,14 +95,18 @@ CartPole-v1:
   train_freq: 4
   gradient_steps: 1
   # T_target: 500 env steps = 125 gradient steps, the zoo DQN's 128 gradient steps between target copies (it copies
-  # after each 256-step rollout). Tried: 1000 (3/5) and 2000 (1/3), both worse.
+  # after each 256-step rollout). Tried (with B = 10 T_target): 1000 (4/5) and 2000 (1/3 seeds), both worse.
   target_update_interval: 500
   # Paper Sec. VI-c: T_sample = T_target / 10.
   sample_interval: 50
-  # Paper Sec. VI-c: T_bayes = B = 10 * T_target.
+  # Paper Sec. VI-c: T_bayes = 10 * T_target.
   posterior_update_interval: 5000
-  posterior_batch_size: 5000
-  # Paper Sec. VI-c; posterior/prior_share stays at 0.005-0.008 here (README "Tuning prior_variance": well under 0.1).
+  # B: the whole replay (up to 1e5), not the paper's 10 * T_target = 5000. With B = 5000 the preset solved 5/5 tuning
+  # seeds but 3/5 held-out ones, its late evaluations alternating 500 and ~300 (cart drift); refitting a solved
+  # model's posterior (torso frozen) from 5000 transitions dropped its greedy return 500 -> 33-146 in 4 of 4 refits,
+  # from 60000 in none. B = 1e5: 5/5 tuning seeds (docs/presets.md); each refresh costs ~1-3 s at the end.
+  posterior_batch_size: 100000
+  # Paper Sec. VI-c; posterior/prior_share stays under 0.002 here (README "Tuning prior_variance": well under 0.1).
   prior_variance: 0.001
   # Paper Sec. VI-c.
   noise_variance: 1.0
