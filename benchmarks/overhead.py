@@ -1,9 +1,9 @@
 """
 Overhead of BDQN over SB3's DQN, measured side by side in one run.
 
-1. Wall-clock per env step of BDQN vs DQN (and DDQN) with the same torso, train_freq and gradient steps, in interleaved
-   chunks of ``--chunk`` steps (the order alternates every round), on CartPole-v1 (MlpPolicy) and MinAtar
-   Breakout (MinAtar CNN). BDQN's times include its amortised posterior updates.
+1. Wall-clock per env step of BDQN vs DQN (and DDQN, and SU) with the same torso, train_freq and gradient steps, in
+   interleaved chunks of ``--chunk`` steps (the order alternates every round), on CartPole-v1 (MlpPolicy) and MinAtar
+   Breakout (MinAtar CNN). BDQN's times include its amortised posterior updates, SU's its per-step BLR update.
 2. Posterior update time vs plain no-grad forward passes of the same torso over the same B replay transitions
    (Nature CNN on 84x84x4 frames, d = 512, |A| = 18).
 3. Peak memory of a posterior update beyond what the process held before it (resident set size sampled every
@@ -30,7 +30,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecTransposeImage
 
-from sb3_bdqn import BDQN
+from sb3_bdqn import BDQN, SU
 from sb3_bdqn.ddqn import DDQN
 
 
@@ -77,6 +77,17 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> di
         "bdqn_max": BDQN("MlpPolicy", make_env(env_id), double_q=False, **bdqn_kwargs),
         "dqn": DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
         "ddqn": DDQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
+        # SU with the heads, schedule and draws of its CartPole / MinAtar presets (hyperparams/su.yml) on the same torso
+        "su": SU(
+            "MlpPolicy",
+            make_env(env_id),
+            sample_interval=250,
+            resample_on_episode_end=False,
+            n_policy_samples=100,
+            max_grad_norm=10,
+            policy_kwargs={**policy_kwargs, "phi_net_arch": [], "reward_features_dim": 64, "psi_init": None},
+            **common,
+        ),
     }
     times: dict[str, list[float]] = {name: [] for name in models}
     for model in models.values():
@@ -258,15 +269,16 @@ def main() -> None:
         }
         print(
             f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32, "
-            f"DQN epsilon 0.05, BDQN T_sample 100, T_bayes = B = 10k, {args.threads} torch threads. "
+            f"DQN epsilon 0.05, BDQN T_sample 100, T_bayes = B = 10k, SU d = 64, 100 pi_hat draws, T_sample 250, "
+            f"{args.threads} torch threads. "
             "DDQN and BDQN (double_q=True, Eq. 9) need one more torso forward per gradient step than DQN; "
             "BDQN runs it stacked with x (double_q_joint_pass=True; default on GPUs) or as a second pass (default on CPU)."
         )
         for env_id in args.envs:
             policy_kwargs = cases[env_id]
             times = step_times(env_id, policy_kwargs, args)
-            bdqn, two, bdqn_max, dqn, ddqn = (
-                np.array(times[name]) for name in ("bdqn", "bdqn_two_passes", "bdqn_max", "dqn", "ddqn")
+            bdqn, two, bdqn_max, dqn, ddqn, su = (
+                np.array(times[name]) for name in ("bdqn", "bdqn_two_passes", "bdqn_max", "dqn", "ddqn", "su")
             )
             print(
                 f"  {env_id:20s} ms/step DQN {1e3 * dqn.mean():.3f}, DDQN {1e3 * ddqn.mean():.3f}, "
@@ -275,7 +287,9 @@ def main() -> None:
                 f"  {'':20s} BDQN stacked/DQN {bdqn.sum() / dqn.sum():.3f} "
                 f"(rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}), "
                 f"BDQN two passes/DQN {two.sum() / dqn.sum():.3f}, BDQN/DDQN {bdqn.sum() / ddqn.sum():.3f}, "
-                f"BDQN double_q=False / DQN {bdqn_max.sum() / dqn.sum():.3f}"
+                f"BDQN double_q=False / DQN {bdqn_max.sum() / dqn.sum():.3f}\n"
+                f"  {'':20s} SU {1e3 * su.mean():.3f} ms/step, SU/DQN {su.sum() / dqn.sum():.3f} "
+                f"(rounds {', '.join(f'{r:.2f}' for r in su / dqn)})"
             )
     if not args.skip_posterior:
         posterior_update_timing(args)

@@ -6,7 +6,8 @@
 # Atari   = the authors' code github.com/DavidJanz/successor_uncertainties_atari (configs.py, "defaults correspond
 #           to the paper").
 # SU names: prior_variance = s_p^2, noise_variance = s_n^2 (the BLR of rewards on phi, which gives Sigma; the draws
-# are w + eps, eps ~ N(0, Sigma), w the SGD-trained weights), n_policy_samples = the K draws estimating pi_hat.
+# are w + eps, eps ~ N(0, Sigma), w the SGD-trained weights), n_policy_samples = the K draws estimating pi_hat,
+# policy_noise_scale = beta, the factor on the std of each Q(s', a') in those draws.
 # There are no exploration_* parameters: Thompson sampling replaces epsilon-greedy.
 # Evaluation in the zoo (EvalCallback) is deterministic = greedy on psi^T w (the authors' test policy), except on
 # Atari/MiniGrid where the zoo evaluates stochastically = greedy on env 0's current draw (`enjoy.py --action-mode
@@ -49,13 +50,15 @@ DeepSea-v0:
   # Tabular: one Thompson draw per episode, redrawn at its end, no periodic draws.
   sample_interval: null
   resample_on_episode_end: True
-  # deepsea_su.json: prior variance 1 ("prior"), noise variance 5 ("policy_arg").
+  # deepsea_su.json: prior variance 1 ("prior"); the code's rank-one update of Sigma has unit noise variance.
   prior_variance: 1.0
-  noise_variance: 5.0
+  noise_variance: 1.0
   # Paper: draws from N(0, Sigma) itself.
   covariance_scale: 1.0
-  # Tabular: 20 draws estimate pi_hat.
+  # Tabular: 20 draws estimate pi_hat, each Q(s', a') drawn with std beta sqrt(psi^T Sigma psi), beta = 0.01
+  # (deepsea_su.json "policy_arg").
   n_policy_samples: 20
+  policy_noise_scale: 0.01
   # Tabular: no gradient clipping.
   max_grad_norm: null
 
@@ -86,9 +89,11 @@ CartPole-v1:
   # Tabular schedule: one draw per episode (episodes of up to 500 steps).
   sample_interval: null
   resample_on_episode_end: True
-  # Tabular variances (SU's defaults): the Atari beta^2 = 1e-6 assumes L2-normalised phi, which SU here lacks.
+  # Tabular variances and pi_hat spread (SU's defaults): the Atari beta^2 = 1e-6 assumes L2-normalised phi, which SU
+  # here lacks.
   prior_variance: 1.0
-  noise_variance: 5.0
+  noise_variance: 1.0
+  policy_noise_scale: 0.01
   # Atari code: 100 draws for pi_hat (negligible cost at |A| = 2, d = 64).
   n_policy_samples: 100
   # Atari code (and SB3 DQN's default): clip the gradient norm at 10.
@@ -115,9 +120,10 @@ Acrobot-v1:
   # Tabular schedule: one draw per episode.
   sample_interval: null
   resample_on_episode_end: True
-  # As CartPole-v1 (tabular variances).
+  # As CartPole-v1 (tabular variances and pi_hat spread).
   prior_variance: 1.0
-  noise_variance: 5.0
+  noise_variance: 1.0
+  policy_noise_scale: 0.01
   # Atari code: 100 draws.
   n_policy_samples: 100
   # Atari code: clip at 10.
@@ -154,9 +160,11 @@ MinAtar/Breakout-v1: &minatar-su
   # Atari code: redraw every 250 steps, not at episode ends.
   sample_interval: 250
   resample_on_episode_end: False
-  # Tabular variances (SU's defaults): the Atari beta^2 = 1e-6 assumes L2-normalised phi, which SU here lacks.
+  # Tabular variances and pi_hat spread (SU's defaults): the Atari beta^2 = 1e-6 assumes L2-normalised phi, which SU
+  # here lacks.
   prior_variance: 1.0
-  noise_variance: 5.0
+  noise_variance: 1.0
+  policy_noise_scale: 0.01
   # Atari code: 100 draws.
   n_policy_samples: 100
   # Atari code: clip at 10.
@@ -178,8 +186,8 @@ MinAtar/Seaquest-v1:
 # (here plain ReLU features); the decayed precision P = I + sum (1 - 1e-5)^age phi phi^T (here no decay: every
 # step counts forever) with an SVD pseudo-inverse (here float64 Cholesky); psi(s, a) = ReLU(u_a + u_shared) with a
 # shared part (here one linear layer per action, no ReLU); the extra N(0, beta^2) noise on Q~ at every step (here
-# none); pi_hat from independent per-action normals with the variance as spread (here joint draws of w~, as when
-# acting); a Huber reward loss (here MSE) and phi not detached in the psi target (here detached, as the tabular code).
+# none); pi_hat's normals spread by the variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std);
+# a Huber reward loss (here MSE) and phi not detached in the psi target (here detached, as the tabular code).
 atari:
   # Standard SB3 Atari protocol, as the bdqn atari preset (noop reset, frame skip 4 with max-pool, 84x84 grey,
   # episodic life, fire reset, reward clipping) + 4 stacked frames; the Atari code also plays at frame skip 4.
@@ -225,7 +233,9 @@ atari:
   noise_variance: !!float 1e-6
   # Paper: draws from N(0, Sigma) itself.
   covariance_scale: 1.0
-  # Atari code: 100 draws estimate pi_hat.
+  # Atari code: 100 draws estimate pi_hat, spread by the variance beta^2 psi^T P^-1 psi, i.e. beta sqrt(psi^T P^-1 psi)
+  # <= 1e-3 times the std for unit-norm phi.
   n_policy_samples: 100
+  policy_noise_scale: 0.001
   # Atari code: clip the gradient norm at 10.
   max_grad_norm: 10

@@ -18,6 +18,7 @@ from torch.nn import functional as F
 
 from sb3_bdqn import blr
 from sb3_bdqn.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback
+from sb3_bdqn.numerics import flushed_denormals
 from sb3_bdqn.policies import BDQNPolicy, BLRQNetwork, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
 
 SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
@@ -308,28 +309,30 @@ class BDQN(OffPolicyAlgorithm):
         prediction_weights = head.thompson_weights[0] if self.loss_weights == "sample" else head.posterior_mean
 
         losses = []
-        for _ in range(gradient_steps):
-            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            # For n-step replay, discount factor is gamma**n_steps (when no early termination)
-            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
-            features, next_features = self._online_features(replay_data.observations, replay_data.next_observations)
-            with th.no_grad():
-                target_q_values = self._regression_targets(
-                    replay_data.next_observations, replay_data.rewards, replay_data.dones, discounts, next_features
-                )
-            current_q_values = head.q_values(features, prediction_weights)
-            current_q_values = th.gather(current_q_values, dim=1, index=replay_data.actions.long())
-            if self.loss == "mse":
-                loss = F.mse_loss(current_q_values, target_q_values)
-            else:
-                loss = F.smooth_l1_loss(current_q_values, target_q_values)
-            losses.append(loss.item())
+        # Small gradients (prior variance 1e-3) drive the optimizer moments into slow float32 denormals on CPU.
+        with flushed_denormals(self.device):
+            for _ in range(gradient_steps):
+                replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+                # For n-step replay, discount factor is gamma**n_steps (when no early termination)
+                discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+                features, next_features = self._online_features(replay_data.observations, replay_data.next_observations)
+                with th.no_grad():
+                    target_q_values = self._regression_targets(
+                        replay_data.next_observations, replay_data.rewards, replay_data.dones, discounts, next_features
+                    )
+                current_q_values = head.q_values(features, prediction_weights)
+                current_q_values = th.gather(current_q_values, dim=1, index=replay_data.actions.long())
+                if self.loss == "mse":
+                    loss = F.mse_loss(current_q_values, target_q_values)
+                else:
+                    loss = F.smooth_l1_loss(current_q_values, target_q_values)
+                losses.append(loss.item())
 
-            self.policy.optimizer.zero_grad()
-            loss.backward()
-            if self.max_grad_norm is not None:
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-            self.policy.optimizer.step()
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                if self.max_grad_norm is not None:
+                    th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

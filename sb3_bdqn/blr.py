@@ -41,6 +41,20 @@ class BLRStatistics:
         self.feature_target = th.zeros(n_actions, features_dim, dtype=th.float64, device=device)
         self.counts = th.zeros(n_actions, dtype=th.long, device=device)
 
+    @classmethod
+    def of(cls, gram: th.Tensor, feature_target: th.Tensor, counts: th.Tensor) -> "BLRStatistics":
+        """
+        Statistics over existing accumulators (updates land in them), e.g. a module's registered buffers.
+
+        :param gram: ``Phi_a^T Phi_a``, float64, shape (|A|, d, d)
+        :param feature_target: ``Phi_a^T y_a``, float64, shape (|A|, d)
+        :param counts: ``D_a``, integer, shape (|A|,)
+        """
+        stats = cls.__new__(cls)
+        stats.n_actions, stats.features_dim = gram.shape[0], gram.shape[-1]
+        stats.gram, stats.feature_target, stats.counts = gram, feature_target, counts
+        return stats
+
     def update(self, features: th.Tensor, actions: th.Tensor, targets: th.Tensor) -> None:
         """
         Add a chunk of samples.
@@ -59,6 +73,14 @@ class BLRStatistics:
             raise ValueError("features, actions and targets must have the same number of samples")
         if not (th.isfinite(features).all() and th.isfinite(targets).all()):
             raise NonFiniteStatisticsError("non-finite features or targets in the posterior statistics")
+        if self.n_actions == 1:
+            # One regression (SU's reward model), often fed one sample per environment step: no grouping needed.
+            if bool((actions != 0).any()):
+                raise ValueError(f"actions must lie in [0, 1), got max {int(actions.max())}")
+            self.gram[0].addmm_(features.T, features)
+            self.feature_target[0].addmv_(features.T, targets)
+            self.counts += features.shape[0]
+            return
         # Group the samples by action with one sort, then one GEMM per action (no loop over samples).
         order = th.argsort(actions, stable=True)
         counts = th.bincount(actions, minlength=self.n_actions)
@@ -187,6 +209,8 @@ def predictive_std(precision_cholesky: th.Tensor, features: th.Tensor, actions: 
     :return: Standard deviations in float64, shape (N,)
     """
     features = features.to(th.float64)
+    if precision_cholesky.shape[0] == 1:
+        return th.linalg.solve_triangular(precision_cholesky[0], features.T, upper=False).square().sum(dim=0).sqrt()
     actions = actions.reshape(-1).long()
     variance = th.empty(features.shape[0], dtype=th.float64, device=features.device)
     for action in range(precision_cholesky.shape[0]):

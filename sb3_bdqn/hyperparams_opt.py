@@ -144,7 +144,7 @@ def convert_su_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     hyperparams["sample_interval"] = None if resampling == "episode" else sample_interval
     hyperparams["max_grad_norm"] = SU_MAX_GRAD_NORMS[params.pop("max_grad_norm")]
     # Everything else is an SU argument under its own name
-    # (learning_rate, target_update_interval, n_policy_samples, prior_variance, noise_variance)
+    # (learning_rate, target_update_interval, n_policy_samples, prior_variance, noise_variance, policy_noise_scale)
     hyperparams.update(params)
     return hyperparams
 
@@ -183,9 +183,11 @@ def sample_su_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     # K draws for pi_hat: 20 (tabular) ... 100 (Atari)
     trial.suggest_int("n_policy_samples", 10, 200, log=True)
     trial.suggest_categorical("max_grad_norm", list(SU_MAX_GRAD_NORMS))
-    # BLR variances: 1e-6 (Atari beta^2, tree prior) ... 1 / 5 (tabular Deep Sea prior / noise)
+    # BLR variances: 1e-6 (Atari beta^2) ... 1 (tabular Deep Sea prior and noise)
     trial.suggest_float("prior_variance", 1e-6, 10.0, log=True)
     trial.suggest_float("noise_variance", 1e-6, 10.0, log=True)
+    # beta on the std of the pi_hat draws: 1e-3 (tabular tree spec) ... 1e-2 (tabular Deep Sea spec) ... 1 (acting spread)
+    trial.suggest_float("policy_noise_scale", 1e-4, 1.0, log=True)
 
     trial.set_user_attr("gamma", 1 - one_minus_gamma)
     trial.set_user_attr("batch_size", 2**batch_size_pow)

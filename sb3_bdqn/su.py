@@ -20,26 +20,26 @@ from torch.nn import functional as F
 
 from sb3_bdqn import blr
 from sb3_bdqn.callbacks import crossed_multiple
+from sb3_bdqn.numerics import flushed_denormals
 from sb3_bdqn.su_policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, random_argmax
 
 SelfSU = TypeVar("SelfSU", bound="SU")
 
 
-def thompson_probabilities(successor_features: th.Tensor, weight_draws: th.Tensor) -> th.Tensor:
+def thompson_probabilities(q_values: th.Tensor, q_stds: th.Tensor, n_samples: int) -> th.Tensor:
     """
-    Monte-Carlo estimate of ``pi_hat(a | s) = P(a = argmax_a' psi(s, a')^T w~)``, ``w~`` a posterior draw.
+    Monte-Carlo estimate of ``pi_hat(a | s)``, the probability that a is the argmax of a sampled Q-function, from
+    independent normal draws ``Q~(s, a) ~ N(q_values, q_stds^2)`` per action, ties broken at random. Independent
+    marginals, not joint draws of w, as in both of the authors' code bases.
 
-    Each draw scores every row with the same weights (a joint draw of the whole Q-function, as when acting), ties
-    broken at random.
-
-    :param successor_features: psi(s, a), shape (N, |A|, d)
-    :param weight_draws: K draws of w~, shape (K, d)
+    :param q_values: Means ``psi(s, a)^T w``, shape (N, |A|)
+    :param q_stds: Spreads of the draws, shape (N, |A|)
+    :param n_samples: Number K of draws
     :return: Probabilities, shape (N, |A|)
     """
-    values = th.einsum("nad,kd->kna", successor_features, weight_draws)
-    choices = random_argmax(values)
-    n_actions = successor_features.shape[1]
-    return F.one_hot(choices, n_actions).to(successor_features.dtype).mean(dim=0)
+    draws = q_values + q_stds * th.randn(n_samples, *q_values.shape, dtype=q_values.dtype, device=q_values.device)
+    choices = random_argmax(draws)
+    return F.one_hot(choices, q_values.shape[-1]).to(q_values.dtype).mean(dim=0)
 
 
 def expected_sarsa_targets(
@@ -86,9 +86,10 @@ class SU(OffPolicyAlgorithm):
     environment, redrawn when its episode ends (and/or every ``sample_interval`` steps). Losses, one optimizer step
     on their sum: ``MSE(phi^T w, r)``; ``Huber(psi(s, a), phi(s, a) + gamma (1 - d) sum_a' pi_hat(a'|s') psi_tgt(s', a'))``;
     ``Huber(psi^T w, r + gamma (1 - d) (sum_a' pi_hat psi_tgt)^T w_tgt)``, where ``pi_hat(a'|s')`` is the probability that
-    a' is greedy under a posterior draw, estimated from ``n_policy_samples`` draws (so psi follows the exploration
-    policy, as the paper requires). The defaults are the authors' tabular Deep Sea settings (``specs/deepsea_su.json``
-    and the code it runs), unless said otherwise.
+    a' is greedy under a draw of Q, estimated as in both of the authors' code bases from ``n_policy_samples`` draws of
+    independent normals per action, ``N(psi^T w, policy_noise_scale^2 psi^T Sigma psi)`` (so psi follows the
+    exploration policy, as the paper requires, with the spread the authors' Deep Sea spec gives it). The defaults are
+    the authors' tabular Deep Sea settings (``specs/deepsea_su.json`` and the code it runs), unless said otherwise.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -119,10 +120,14 @@ class SU(OffPolicyAlgorithm):
     :param resample_on_episode_end: redraw an environment's Thompson noise when its episode ends (the authors'
         tabular code: one draw per episode)
     :param prior_variance: prior variance of every component of w (1 in the authors' Deep Sea spec, ``prior``)
-    :param noise_variance: noise variance of the rewards in the BLR (5 in the authors' Deep Sea spec, ``policy_arg``)
+    :param noise_variance: noise variance of the rewards in the BLR (1 in the authors' tabular code: its rank-one
+        update of ``Sigma`` divides by ``1 + phi^T Sigma phi``)
     :param covariance_scale: factor on ``Sigma`` when drawing (1 in the paper); 0 acts greedily on ``psi^T w``
-    :param n_policy_samples: number K of posterior draws estimating ``pi_hat`` in the TD targets (20 in the authors'
-        tabular code, 100 in their Atari code)
+    :param n_policy_samples: number K of draws estimating ``pi_hat`` in the TD targets (20 in the authors' tabular
+        code, 100 in their Atari code)
+    :param policy_noise_scale: beta, the factor on the posterior std ``sqrt(psi^T Sigma psi)`` of each ``Q(s', a')``
+        in the draws that estimate ``pi_hat`` (``policy_arg``: 0.01 in the authors' Deep Sea spec, 0.001 in their tree
+        spec); 1 would follow the acting draws' spread, 0 makes ``pi_hat`` greedy on ``psi^T w`` (ties split evenly)
     :param max_grad_norm: The maximum value for the gradient clipping (None, the default: no clipping, as in the
         authors' tabular code; 10 in their Atari code)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
@@ -168,9 +173,10 @@ class SU(OffPolicyAlgorithm):
         sample_interval: int | None = None,
         resample_on_episode_end: bool = True,
         prior_variance: float = 1.0,
-        noise_variance: float = 5.0,
+        noise_variance: float = 1.0,
         covariance_scale: float = 1.0,
         n_policy_samples: int = 20,
+        policy_noise_scale: float = 0.01,
         max_grad_norm: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -198,8 +204,9 @@ class SU(OffPolicyAlgorithm):
                 isinstance(variance, int | float) and math.isfinite(variance) and variance > 0
             ):
                 raise ValueError(f"{variance_name} must be a finite positive float, got {variance!r}")
-        if not (isinstance(covariance_scale, int | float) and math.isfinite(covariance_scale) and covariance_scale >= 0):
-            raise ValueError(f"covariance_scale must be a finite float >= 0, got {covariance_scale!r}")
+        for scale_name, scale in (("covariance_scale", covariance_scale), ("policy_noise_scale", policy_noise_scale)):
+            if isinstance(scale, bool) or not (isinstance(scale, int | float) and math.isfinite(scale) and scale >= 0):
+                raise ValueError(f"{scale_name} must be a finite float >= 0, got {scale!r}")
         if not (0.0 <= gamma <= 1.0):
             raise ValueError(f"gamma must lie in [0, 1], got {gamma!r}")
 
@@ -236,12 +243,15 @@ class SU(OffPolicyAlgorithm):
         self.noise_variance = noise_variance
         self.covariance_scale = covariance_scale
         self.n_policy_samples = n_policy_samples
+        self.policy_noise_scale = policy_noise_scale
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs:
         self._n_calls = 0
         # Schedule counter, pickled with the model: Thompson draws made, one per environment redrawn
         self.n_thompson_resamples = 0
         self._action_pairs: list[th.Tensor] = []
+        # phi(s, a) of the actions just taken, from the acting pass (None after uniformly random actions)
+        self._acting_reward_features: th.Tensor | None = None
 
         if _init_setup_model:
             self._setup_model()
@@ -281,33 +291,44 @@ class SU(OffPolicyAlgorithm):
         Thompson sampling: environment i acts greedily on ``psi^T (w + eps_i)``, its own draw.
         Before ``learning_starts`` the actions are uniformly random, as in SB3's off-policy warm-up.
         """
+        self._acting_reward_features = None
         if self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         assert self._last_obs is not None, "self._last_obs was not set"
         obs, _ = self.policy.obs_to_tensor(self._last_obs)
         with th.no_grad():
-            actions, mean_actions = self.policy.thompson_actions(obs, self.policy.posterior.thompson_noise)
+            actions, mean_actions, self._acting_reward_features = self.policy.thompson_actions(
+                obs, self.policy.posterior.thompson_noise
+            )
         self._action_pairs.append(actions != mean_actions)  # counted in bulk: no device sync per step
         action = actions.cpu().numpy()
         return action, action
 
     def observe_rewards(
-        self, observations: np.ndarray | dict[str, np.ndarray], actions: np.ndarray, rewards: np.ndarray
+        self,
+        observations: np.ndarray | dict[str, np.ndarray],
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        reward_features: th.Tensor | None = None,
     ) -> None:
         """
-        Add ``(phi(s, a), r)`` of the last environment step to the BLR statistics, phi as computed now (when acting).
+        Add ``(phi(s, a), r)`` of the last environment step to the BLR statistics, phi as computed when acting.
 
         :param observations: s, the observations the actions were taken in (one row per environment)
         :param actions: a, shape (n_envs,)
         :param rewards: r, shape (n_envs,)
+        :param reward_features: phi(s, a) of these actions, shape (n_envs, d), when acting computed it already
+            (default: computed here from ``observations``)
         """
-        obs, _ = self.policy.obs_to_tensor(observations)
-        action_tensor = th.as_tensor(np.asarray(actions).reshape(-1), device=self.device).long()
-        with th.no_grad():
-            phi, _ = self.su_net.features(obs)
-        taken = phi[th.arange(phi.shape[0], device=self.device), action_tensor]
+        if reward_features is None:
+            obs, _ = self.policy.obs_to_tensor(observations)
+            action_tensor = th.as_tensor(np.asarray(actions).reshape(-1), device=self.device).long()
+            with th.no_grad():
+                phi, _ = self.su_net.features(obs)
+            reward_features = phi[th.arange(phi.shape[0], device=self.device), action_tensor]
         reward_tensor = th.as_tensor(np.asarray(rewards, dtype=np.float64).reshape(-1), device=self.device)
-        self.policy.posterior.statistics().update(taken, th.zeros_like(action_tensor), reward_tensor)
+        single_output = th.zeros(reward_tensor.shape[0], dtype=th.long, device=self.device)
+        self.policy.posterior.statistics().update(reward_features, single_output, reward_tensor)
 
     def resample_weights(self, indices: list[int] | None = None) -> None:
         """
@@ -340,45 +361,48 @@ class SU(OffPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         posterior = self.policy.posterior
-        reward_losses, successor_losses, q_losses, entropies = [], [], [], []
-        for _ in range(gradient_steps):
-            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            rows = th.arange(batch_size, device=self.device)
-            actions = data.actions.long().reshape(-1)
-            phi, psi = self.su_net.features(data.observations)
-            phi_taken, psi_taken = phi[rows, actions], psi[rows, actions]
-            weights = self.su_net.reward_weights
-            with th.no_grad():
-                next_psi = self.su_net_target.successor_features(data.next_observations)
-                target_weights = self.su_net_target.reward_weights
-                draws = target_weights + posterior.draw_noise(self.n_policy_samples, self.covariance_scale).to(weights.dtype)
-                probabilities = thompson_probabilities(next_psi, draws)
-                # phi enters the successor-feature target detached, as in the authors' tabular code.
-                successor_targets, q_targets = expected_sarsa_targets(
-                    phi_taken.detach(), data.rewards, next_psi, probabilities, target_weights, data.dones, self.gamma
-                )
-                entropies.append(-(probabilities * probabilities.clamp_min(1e-12).log()).sum(dim=1).mean().item())
-            reward_loss = F.mse_loss(phi_taken @ weights, data.rewards.reshape(-1))
-            successor_loss = F.smooth_l1_loss(psi_taken, successor_targets)
-            q_loss = F.smooth_l1_loss((psi_taken @ weights).unsqueeze(-1), q_targets)
-            loss = reward_loss + successor_loss + q_loss
-            reward_losses.append(reward_loss.item())
-            successor_losses.append(successor_loss.item())
-            q_losses.append(q_loss.item())
+        # Loss terms and pi_hat entropy per gradient step, kept as tensors (one synchronisation at the end)
+        diagnostics: list[th.Tensor] = []
+        # As BDQN: the optimizer moments of rarely-active units decay into slow float32 denormals on CPU.
+        with flushed_denormals(self.device):
+            for _ in range(gradient_steps):
+                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+                rows = th.arange(batch_size, device=self.device)
+                actions = data.actions.long().reshape(-1)
+                phi, psi = self.su_net.features(data.observations)
+                phi_taken, psi_taken = phi[rows, actions], psi[rows, actions]
+                weights = self.su_net.reward_weights
+                with th.no_grad():
+                    next_psi = self.su_net_target.successor_features(data.next_observations)
+                    target_weights = self.su_net_target.reward_weights
+                    next_q = next_psi @ target_weights
+                    next_stds = self.policy_noise_scale * posterior.q_std(next_psi).to(next_q.dtype)
+                    probabilities = thompson_probabilities(next_q, next_stds, self.n_policy_samples)
+                    # phi enters the successor-feature target detached, as in the authors' tabular code.
+                    successor_targets, q_targets = expected_sarsa_targets(
+                        phi_taken.detach(), data.rewards, next_psi, probabilities, target_weights, data.dones, self.gamma
+                    )
+                    entropy = -(probabilities * probabilities.clamp_min(1e-12).log()).sum(dim=1).mean()
+                reward_loss = F.mse_loss(phi_taken @ weights, data.rewards.reshape(-1))
+                successor_loss = F.smooth_l1_loss(psi_taken, successor_targets)
+                q_loss = F.smooth_l1_loss((psi_taken @ weights).unsqueeze(-1), q_targets)
+                loss = reward_loss + successor_loss + q_loss
+                diagnostics.append(th.stack([reward_loss.detach(), successor_loss.detach(), q_loss.detach(), entropy]))
 
-            self.policy.optimizer.zero_grad()
-            loss.backward()
-            if self.max_grad_norm is not None:
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-            self.policy.optimizer.step()
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                if self.max_grad_norm is not None:
+                    th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/reward_loss", np.mean(reward_losses))
-        self.logger.record("train/successor_loss", np.mean(successor_losses))
-        self.logger.record("train/q_loss", np.mean(q_losses))
-        self.logger.record("train/loss", np.mean(reward_losses) + np.mean(successor_losses) + np.mean(q_losses))
-        self.logger.record("train/policy_entropy", np.mean(entropies))
+        reward_loss_mean, successor_loss_mean, q_loss_mean, entropy_mean = th.stack(diagnostics).mean(dim=0).tolist()
+        self.logger.record("train/reward_loss", reward_loss_mean)
+        self.logger.record("train/successor_loss", successor_loss_mean)
+        self.logger.record("train/q_loss", q_loss_mean)
+        self.logger.record("train/loss", reward_loss_mean + successor_loss_mean + q_loss_mean)
+        self.logger.record("train/policy_entropy", entropy_mean)
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         """Install :class:`SUPosteriorCallback` before the user's callbacks."""
@@ -414,7 +438,15 @@ class SU(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "su_net", "su_net_target", "q_net", "q_net_target", "_action_pairs"]
+        return [
+            *super()._excluded_save_params(),
+            "su_net",
+            "su_net_target",
+            "q_net",
+            "q_net_target",
+            "_action_pairs",
+            "_acting_reward_features",
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
@@ -435,7 +467,9 @@ class SUPosteriorCallback(BaseCallback):
     def _on_step(self) -> bool:
         model = self.model
         assert model._last_obs is not None
-        model.observe_rewards(model._last_obs, self.locals["buffer_actions"], self.locals["rewards"])
+        model.observe_rewards(
+            model._last_obs, self.locals["buffer_actions"], self.locals["rewards"], model._acting_reward_features
+        )
         if model.sample_interval is not None and crossed_multiple(self.num_timesteps, model.n_envs, model.sample_interval):
             model.resample_weights()
         elif model.resample_on_episode_end:

@@ -34,9 +34,9 @@ def random_argmax(values: th.Tensor) -> th.Tensor:
     :param values: Values, shape (..., |A|)
     :return: Indices, shape (...)
     """
-    best = values.max(dim=-1, keepdim=True).values
+    best = values.amax(dim=-1, keepdim=True)
     ties = values >= best - 1e-6 * (1.0 + best.abs())
-    return (ties * th.rand_like(values, dtype=th.float32) + ties).argmax(dim=-1)
+    return th.where(ties, th.rand_like(values, dtype=th.float32), -1.0).argmax(dim=-1)
 
 
 class SUNetwork(BasePolicy):
@@ -185,9 +185,7 @@ class SUPosterior(nn.Module):
     def statistics(self) -> blr.BLRStatistics:
         """A :class:`blr.BLRStatistics` whose accumulators are this module's buffers (updates land in them)."""
         # Built on demand, not cached: ``.to(device)`` and loading replace the buffer tensors.
-        stats = blr.BLRStatistics(1, self.features_dim, device=self.gram.device)
-        stats.gram, stats.feature_target, stats.counts = self.gram, self.feature_target, self.counts
-        return stats
+        return blr.BLRStatistics.of(self.gram, self.feature_target, self.counts)
 
     def reset(self, prior_variance: float, n_samples: int, covariance_scale: float) -> None:
         """Forget all observations: the prior ``N(0, prior_variance I)``, and ``n_samples`` fresh draws from it."""
@@ -212,6 +210,17 @@ class SUPosterior(nn.Module):
         """``n_samples`` draws of ``eps ~ N(0, covariance_scale * Sigma)``, float64, shape (n_samples, d)."""
         zero = th.zeros(1, self.features_dim, dtype=th.float64, device=self.precision_cholesky.device)
         return blr.sample_weights(zero, self.precision_cholesky, n_samples, covariance_scale)[:, 0]
+
+    def q_std(self, successor_features: th.Tensor) -> th.Tensor:
+        """
+        Posterior std of Q, ``sqrt(psi^T Sigma psi)``, with ``Sigma`` as of the last draw.
+
+        :param successor_features: psi(s, a), shape (N, |A|, d)
+        :return: float64, shape (N, |A|)
+        """
+        rows = successor_features.reshape(-1, self.features_dim)
+        actions = th.zeros(rows.shape[0], dtype=th.long, device=rows.device)
+        return blr.predictive_std(self.precision_cholesky, rows, actions).view(successor_features.shape[:-1])
 
     def resample(self, indices: list[int] | None = None, covariance_scale: float = 1.0) -> None:
         """
@@ -369,18 +378,20 @@ class SUPolicy(BasePolicy):
             return self.su_net(obs).argmax(dim=1).reshape(-1)
         return self.thompson_actions(obs, self.posterior.thompson_noise[:1])[0]
 
-    def thompson_actions(self, obs: PyTorchObs, noise: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    def thompson_actions(self, obs: PyTorchObs, noise: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """
-        Greedy actions on ``psi^T (w + eps)``, ties broken at random, and on the mean ``psi^T w``, from one pass.
+        Greedy actions on ``psi^T (w + eps)``, ties broken at random, and on the mean ``psi^T w``, from one pass, which
+        also gives the reward features of the chosen actions (what the BLR observes for this step).
 
         :param obs: Observations, N rows
         :param noise: eps, shape (1, d) shared by every row, or (N, d): row i acts on ``w + noise[i]``
-        :return: ``(thompson_actions, mean_actions)``, shape (N,)
+        :return: ``(thompson_actions, mean_actions, reward_features)``, shapes (N,), (N,) and (N, d)
         """
-        psi = self.su_net.successor_features(obs)
+        phi, psi = self.su_net.features(obs)
         weights = self.su_net.reward_weights
         sampled = (psi @ (weights + noise).unsqueeze(-1)).squeeze(-1)
-        return random_argmax(sampled), (psi @ weights).argmax(dim=1)
+        actions = random_argmax(sampled)
+        return actions, (psi @ weights).argmax(dim=1), phi[th.arange(phi.shape[0], device=phi.device), actions]
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

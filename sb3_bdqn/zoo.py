@@ -378,7 +378,7 @@ def _resample_on_episode_start(model: Any) -> None:
         policy.set_training_mode(False)
         obs_tensor, vectorized = policy.obs_to_tensor(observation)
         with th.no_grad():
-            actions, _ = policy.thompson_actions(obs_tensor, _thompson_draws(model))
+            actions = policy.thompson_actions(obs_tensor, _thompson_draws(model))[0]
         actions_np = actions.cpu().numpy()
         return (actions_np if vectorized else actions_np[0]), state
 

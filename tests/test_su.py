@@ -36,7 +36,7 @@ def test_public_api_and_paper_defaults():
     assert SU.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
     model = SU("MlpPolicy", DeepSea(size=5))
     # the authors' tabular Deep Sea settings
-    assert (model.prior_variance, model.noise_variance, model.gamma) == (1.0, 5.0, 1.0)
+    assert (model.prior_variance, model.noise_variance, model.gamma, model.policy_noise_scale) == (1.0, 1.0, 1.0, 0.01)
     assert (model.batch_size, model.buffer_size, model.learning_rate, model.gradient_steps) == (100, 10_000, 1e-3, 40)
     assert (model.train_freq.frequency, model.train_freq.unit.value) == (1, "episode")
     assert model.n_policy_samples == 20 and model.resample_on_episode_end and model.sample_interval is None
@@ -75,10 +75,15 @@ def test_q_net_surface():
     assert not any(key.startswith("q_net") for key in policy.state_dict())
 
 
-def test_posterior_matches_numpy_closed_form():
-    """Sigma^-1 = I / s_p^2 + Phi^T Phi / s_n^2 and mu = Sigma Phi^T r / s_n^2 over every step, phi(s, a) of the taken a."""
-    # no gradient step (learning_starts beyond the run), so phi at acting time equals phi now
-    model = small_model(IdentityEnv(4, ep_length=7), learning_starts=10**6, prior_variance=0.7, noise_variance=2.5, seed=0)
+@pytest.mark.parametrize("thompson_acting", [False, True])
+def test_posterior_matches_numpy_closed_form(thompson_acting):
+    """
+    Sigma^-1 = I / s_p^2 + Phi^T Phi / s_n^2 and mu = Sigma Phi^T r / s_n^2 over every step, phi(s, a) of the taken a:
+    from a pass of its own after uniformly random actions (warm-up), from the acting pass after Thompson actions.
+    """
+    # no gradient step, so phi at acting time equals phi now
+    no_training = dict(learning_starts=0, gradient_steps=0) if thompson_acting else dict(learning_starts=10**6)
+    model = small_model(IdentityEnv(4, ep_length=7), prior_variance=0.7, noise_variance=2.5, seed=0, **no_training)
     model.learn(60)
     buffer, posterior = model.replay_buffer, model.policy.posterior
     assert buffer is not None and int(posterior.counts) == 60
@@ -105,22 +110,30 @@ def test_posterior_matches_numpy_closed_form():
 
 
 def test_thompson_probabilities_hand_computed():
-    psi = th.tensor(
-        [
-            [[1.0, 0.0], [0.0, 1.0]],  # Q = (w0, w1)
-            [[1.0, 1.0], [0.0, 0.0]],  # Q = (w0 + w1, 0)
-            [[2.0, 0.0], [0.0, 1.0]],  # Q = (2 w0, w1)
-        ]
-    )
-    draws = th.tensor([[1.0, 0.0], [0.0, 1.0], [2.0, 1.0], [0.0, 3.0]])
-    # row 0: argmax 0, 1, 0, 1; row 1: sums 1, 1, 3, 3 > 0; row 2: (2, 0), (0, 1), (4, 1), (0, 3) -> 0, 1, 0, 1
-    expected = th.tensor([[0.5, 0.5], [1.0, 0.0], [0.5, 0.5]])
-    assert th.equal(thompson_probabilities(psi, draws), expected)
-    # exact ties (psi equal for both actions, as at an unvisited one-hot state) are broken uniformly
+    q_values = th.tensor([[1.0, 2.0, 0.0], [3.0, 3.0, -1.0]])
+    # no spread: the greedy action, exact ties split at random
     th.manual_seed(0)
-    tied = thompson_probabilities(th.ones(1, 2, 2), th.randn(4_000, 2))
-    assert abs(float(tied[0, 0]) - 0.5) < 0.03
+    greedy = thompson_probabilities(q_values, th.zeros(2, 3), n_samples=4_000)
+    assert th.equal(greedy[0], th.tensor([0.0, 1.0, 0.0]))
+    assert greedy[1, 2] == 0 and abs(float(greedy[1, 0]) - 0.5) < 0.03
+    # independent normals: P(N(0, 1) > N(0.5, 1)) = Phi(-0.5 / sqrt(2)) = 0.3618
+    spread = thompson_probabilities(th.tensor([[0.0, 0.5]]), th.ones(1, 2), n_samples=40_000)
+    expected = 0.5 * (1 + math.erf(-0.5 / math.sqrt(2) / math.sqrt(2)))
+    assert abs(float(spread[0, 0]) - expected) < 0.01 and th.allclose(spread.sum(dim=1), th.ones(1))
     assert set(random_argmax(th.tensor([[1.0, 3.0, 3.0]]).expand(200, 3)).tolist()) == {1, 2}
+
+
+def test_q_std_matches_numpy():
+    """``sqrt(psi^T Sigma psi)`` per (s, a) from the factor of ``Sigma^-1``."""
+    model = small_model(IdentityEnv(4, ep_length=7), learning_starts=10**6, seed=0)
+    model.learn(60)
+    posterior = model.policy.posterior
+    posterior.refresh(model.prior_variance, model.noise_variance)
+    psi = th.randn(5, 4, 8)
+    chol = posterior.precision_cholesky[0].numpy()
+    covariance = np.linalg.inv(chol @ chol.T)
+    expected = np.sqrt(np.einsum("nad,de,nae->na", psi.double().numpy(), covariance, psi.double().numpy()))
+    np.testing.assert_allclose(posterior.q_std(psi).numpy(), expected, rtol=1e-10)
 
 
 def test_expected_sarsa_targets_hand_computed():
@@ -142,16 +155,29 @@ def test_expected_sarsa_targets_hand_computed():
     assert not th.allclose(greedy_successor, successor)
 
 
-def test_train_uses_the_thompson_policy_at_the_next_state():
-    """With covariance_scale 0 the draws are w itself: pi_hat is then greedy on psi_target^T w_target."""
-    model = small_model(IdentityEnv(3, ep_length=10), covariance_scale=0.0, seed=0)
+def test_train_uses_the_thompson_policy_at_the_next_state(monkeypatch):
+    """pi_hat in train: independent normals around psi_tgt^T w_tgt with std policy_noise_scale * sqrt(psi^T Sigma psi)."""
+    model = small_model(IdentityEnv(3, ep_length=10), policy_noise_scale=0.3, seed=0)
     model.learn(40)
-    obs = th.arange(3)
-    psi = model.su_net_target.successor_features(obs).detach()
-    weights = model.su_net_target.reward_weights.detach()
-    draws = weights + model.policy.posterior.draw_noise(50, 0.0).float()
-    greedy = (psi @ weights).argmax(dim=1)
-    assert th.equal(thompson_probabilities(psi, draws).argmax(dim=1), greedy)
+    seen = []
+
+    def recording(q_values, q_stds, n_samples):
+        seen.append((q_values, q_stds, n_samples))
+        return thompson_probabilities(q_values, q_stds, n_samples)
+
+    monkeypatch.setattr("sb3_bdqn.su.thompson_probabilities", recording)
+    buffer = model.replay_buffer
+    assert buffer is not None
+    np.random.seed(1)  # the replay samples with numpy's global generator
+    model.train(gradient_steps=1, batch_size=16)
+    np.random.seed(1)
+    data = buffer.sample(16)
+    with th.no_grad():
+        psi = model.su_net_target.successor_features(data.next_observations)
+    q_values, q_stds, n_samples = seen[0]
+    assert n_samples == 8
+    assert th.allclose(q_values, psi @ model.su_net_target.reward_weights)
+    assert th.allclose(q_stds, 0.3 * model.policy.posterior.q_std(psi).float())
     # and the losses train every piece of the network: torso, phi, psi and w
     before = deepcopy(model.su_net.state_dict())
     model.learn(40)
@@ -249,6 +275,9 @@ def test_save_load_random_parameters(tmp_path):
     random_params["policy"]["posterior.precision_cholesky"] = th.tril(
         random_params["policy"]["posterior.precision_cholesky"]
     ) + th.eye(8, dtype=th.float64)
+    # and a valid Gram matrix (symmetric positive semi-definite), so the posterior refreshes after loading
+    gram = random_params["policy"]["posterior.gram"]
+    random_params["policy"]["posterior.gram"] = gram.mT @ gram
     model.set_parameters(random_params, exact_match=True)
     params = model.get_parameters()
     for key in original["policy"]:
@@ -344,6 +373,7 @@ def test_cnn_and_dict_observations():
         (dict(prior_variance=float("nan")), "prior_variance"),
         (dict(noise_variance=-1.0), "noise_variance"),
         (dict(covariance_scale=-0.1), "covariance_scale"),
+        (dict(policy_noise_scale=float("inf")), "policy_noise_scale"),
         (dict(sample_interval=0), "sample_interval"),
         (dict(sample_interval=2.5), "sample_interval"),
         (dict(sample_interval=None, resample_on_episode_end=False), "resample_on_episode_end"),

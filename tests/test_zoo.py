@@ -490,7 +490,7 @@ def test_sampler_gives_su_arguments():
         assert net.psi_init == SU_PSI_INITS[raw["psi_init"]]
         assert model.resample_on_episode_end == (raw["resampling"] != "interval")
         assert model.sample_interval == (None if raw["resampling"] == "episode" else raw["sample_interval"])
-        for name in ("prior_variance", "noise_variance", "n_policy_samples", "target_update_interval"):
+        for name in ("prior_variance", "noise_variance", "n_policy_samples", "target_update_interval", "policy_noise_scale"):
             assert getattr(model, name) == raw[name]
         seen.add(raw["resampling"])
         study.tell(trial, 0.0)
@@ -552,7 +552,7 @@ def test_su_preset_builds_a_model(tmp_path, section):
     for name, value in preset.items():
         if name in ("gamma", "batch_size", "target_update_interval", "sample_interval", "resample_on_episode_end",
                     "prior_variance", "noise_variance", "covariance_scale", "n_policy_samples", "max_grad_norm",
-                    "optimize_memory_usage", "learning_starts", "gradient_steps"):  # fmt: skip
+                    "policy_noise_scale", "optimize_memory_usage", "learning_starts", "gradient_steps"):  # fmt: skip
             assert getattr(model, name) == value, name
     if "learning_rate" in preset:
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(preset["learning_rate"])

@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# Issue 8, item 4 (SU side): Successor Uncertainties (hyperparams/su.yml DeepSea-v0 = the authors' tabular settings)
+# Issue 8, item 4 (SU side): Successor Uncertainties (hyperparams/su.yml DeepSea-v0 = the authors' tabular settings,
+# SU's defaults)
 # on bsuite's Deep Sea sweep N = 10, 12, ..., 50, seeds 0 1 2, up to 10,000 episodes per run (budget 10,000 N steps).
 # A run stops once solved (sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved): at the first episode that bsuite
 # logs with a running bad-episode fraction < 0.8, by which time the 0.9 solve (bsuite's score) is in the log as well.
 # The harness plans env-major, so the small sizes finish first. Resumable: finished runs (result.json) are skipped,
 # an interrupted run restarts afresh. Run from the repository root:
 #   nohup bash benchmarks/results/deepsea_su/run.sh > benchmarks/results/deepsea_su/run.log 2>&1 &
+# Two processes on disjoint sizes share the folder (e.g. SIZES="$(seq 10 2 30)" and SIZES="$(seq 32 2 50)").
 # Then: python benchmarks/deepsea_scaling.py benchmarks/results/deepsea_su --png docs/img/deepsea_su_scaling.png
 set -euo pipefail
 OUT=benchmarks/results/deepsea_su

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# SUPERSEDED: SU as of commit 3e27b8a (pi_hat from joint draws of w at the acting spread, noise variance 5),
+# whose defaults the authors' code did not have; the runs here were made with it. SU now follows the authors'
+# tabular code (noise variance 1, pi_hat spread 0.01 std) and cannot run this configuration: see ../deepsea_su.
+# Issue 8, item 4 (SU side): Successor Uncertainties (hyperparams/su.yml DeepSea-v0 = the authors' tabular settings)
+# on bsuite's Deep Sea sweep N = 10, 12, ..., 50, seeds 0 1 2, up to 10,000 episodes per run (budget 10,000 N steps).
+# A run stops once solved (sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved): at the first episode that bsuite
+# logs with a running bad-episode fraction < 0.8, by which time the 0.9 solve (bsuite's score) is in the log as well.
+# The harness plans env-major, so the small sizes finish first. Resumable: finished runs (result.json) are skipped,
+# an interrupted run restarts afresh. Run from the repository root:
+#   nohup bash benchmarks/results/deepsea_su/run.sh > benchmarks/results/deepsea_su/run.log 2>&1 &
+# Then: python benchmarks/deepsea_scaling.py benchmarks/results/deepsea_su --png docs/img/deepsea_su_joint_pi_scaling.png
+set -euo pipefail
+OUT=benchmarks/results/deepsea_su_joint_pi
+PY=${PYTHON:-.venv/bin/python}
+SIZES=(${SIZES:-$(seq 10 2 50)})
+ENVS=()
+BUDGETS=()
+for N in "${SIZES[@]}"; do
+  ENVS+=("DeepSea-v0@size=$N")
+  BUDGETS+=($((10000 * N)))
+done
+STOP="callback:[{'sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved':{'thresholds':[0.9,0.8],'logged_only':True}}]"
+OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.benchmark --algos su --envs "${ENVS[@]}" -n "${BUDGETS[@]}" \
+  --seeds 0 1 2 --eval-episodes 2 --jobs 1 --num-threads 1 --out "$OUT" -- -params "$STOP"
