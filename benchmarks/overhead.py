@@ -15,6 +15,7 @@ Overhead of BDQN over SB3's DQN, measured side by side in one run.
 """
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
@@ -22,6 +23,7 @@ import threading
 import time
 from collections.abc import Callable
 from typing import Any
+from unittest import mock
 
 import gymnasium as gym
 import numpy as np
@@ -45,7 +47,20 @@ def make_env(env_id: str) -> gym.Env:
     return gym.make(env_id)
 
 
-def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> dict[str, list[float]]:
+def denormal_share(model: BaseAlgorithm) -> float:
+    """Share of the optimizer's running-moment entries that are float32 denormals (slow on x86 without flushing)."""
+    tiny = th.finfo(th.float32).tiny
+    moments = [
+        value
+        for state in model.policy.optimizer.state.values()
+        for value in state.values()
+        if isinstance(value, th.Tensor) and value.dtype == th.float32 and value.numel() > 1
+    ]
+    denormal = sum(int(((moment != 0) & (moment.abs() < tiny)).sum()) for moment in moments)
+    return denormal / max(sum(moment.numel() for moment in moments), 1)
+
+
+def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tuple[dict[str, list[float]], dict]:
     common: dict[str, Any] = dict(
         buffer_size=50_000,
         learning_starts=1_000,
@@ -69,11 +84,14 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> di
     # would otherwise restart with every timed learn() call. DDQN has BDQN's number of forward passes per
     # gradient step (Eq. 9 needs the online torso at x' too), so BDQN / DDQN isolates the BLR machinery.
     epsilon: dict[str, Any] = dict(exploration_initial_eps=0.05, exploration_final_eps=0.05)
-    joint, two_passes = (BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs) for _ in range(2))
-    joint.double_q_joint_pass, two_passes.double_q_joint_pass = True, False
+    joint, two_passes, unflushed = (BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs) for _ in range(3))
+    joint.double_q_joint_pass = True
+    two_passes.double_q_joint_pass = unflushed.double_q_joint_pass = False
     models: dict[str, BaseAlgorithm] = {
         "bdqn": joint,
         "bdqn_two_passes": two_passes,
+        # the CPU default without the denormal flushing of its gradient steps (sb3_bdqn.numerics), for comparison
+        "bdqn_unflushed": unflushed,
         "bdqn_max": BDQN("MlpPolicy", make_env(env_id), double_q=False, **bdqn_kwargs),
         "dqn": DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
         "ddqn": DDQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
@@ -89,16 +107,24 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> di
             **common,
         ),
     }
+
+    def learn(name: str, steps: int, **kwargs: Any) -> None:
+        if name != "bdqn_unflushed":
+            models[name].learn(steps, **kwargs)
+            return
+        with mock.patch("sb3_bdqn.bdqn.flushed_denormals", lambda device: contextlib.nullcontext()):
+            models[name].learn(steps, **kwargs)
+
     times: dict[str, list[float]] = {name: [] for name in models}
-    for model in models.values():
-        model.learn(common["learning_starts"] + args.chunk)  # warm-up past learning_starts
+    for name in models:
+        learn(name, common["learning_starts"] + args.chunk)  # warm-up past learning_starts
     names = list(models)
     for round_ in range(args.rounds):
         for name in names[round_ % len(names) :] + names[: round_ % len(names)]:  # rotate the order
             start = time.perf_counter()
-            models[name].learn(args.chunk, reset_num_timesteps=False)
+            learn(name, args.chunk, reset_num_timesteps=False)
             times[name].append((time.perf_counter() - start) / args.chunk)
-    return times
+    return times, models
 
 
 def timed(function: Callable[[], object], repeats: int) -> list[float]:
@@ -276,9 +302,10 @@ def main() -> None:
         )
         for env_id in args.envs:
             policy_kwargs = cases[env_id]
-            times = step_times(env_id, policy_kwargs, args)
-            bdqn, two, bdqn_max, dqn, ddqn, su = (
-                np.array(times[name]) for name in ("bdqn", "bdqn_two_passes", "bdqn_max", "dqn", "ddqn", "su")
+            times, models = step_times(env_id, policy_kwargs, args)
+            bdqn, two, unflushed, bdqn_max, dqn, ddqn, su = (
+                np.array(times[name])
+                for name in ("bdqn", "bdqn_two_passes", "bdqn_unflushed", "bdqn_max", "dqn", "ddqn", "su")
             )
             print(
                 f"  {env_id:20s} ms/step DQN {1e3 * dqn.mean():.3f}, DDQN {1e3 * ddqn.mean():.3f}, "
@@ -288,8 +315,13 @@ def main() -> None:
                 f"(rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}), "
                 f"BDQN two passes/DQN {two.sum() / dqn.sum():.3f}, BDQN/DDQN {bdqn.sum() / ddqn.sum():.3f}, "
                 f"BDQN double_q=False / DQN {bdqn_max.sum() / dqn.sum():.3f}\n"
+                f"  {'':20s} BDQN two passes without denormal flushing {1e3 * unflushed.mean():.3f} ms/step, "
+                f"/DQN {unflushed.sum() / dqn.sum():.3f}\n"
                 f"  {'':20s} SU {1e3 * su.mean():.3f} ms/step, SU/DQN {su.sum() / dqn.sum():.3f} "
-                f"(rounds {', '.join(f'{r:.2f}' for r in su / dqn)})"
+                f"(rounds {', '.join(f'{r:.2f}' for r in su / dqn)})\n"
+                f"  {'':20s} optimizer moments that are float32 denormals at the end (BDQN and SU flush them during "
+                f"their gradient steps, SB3's DQN does not): "
+                + ", ".join(f"{name} {100 * denormal_share(model):.1f}%" for name, model in models.items())
             )
     if not args.skip_posterior:
         posterior_update_timing(args)

@@ -55,32 +55,32 @@ class BLRStatistics:
         stats.gram, stats.feature_target, stats.counts = gram, feature_target, counts
         return stats
 
-    def update(self, features: th.Tensor, actions: th.Tensor, targets: th.Tensor) -> None:
+    def update(self, features: th.Tensor, actions: th.Tensor | None, targets: th.Tensor) -> None:
         """
         Add a chunk of samples.
 
         :param features: Features phi(x), shape (N, d)
-        :param actions: Actions taken, integer shape (N,)
+        :param actions: Actions taken, integer shape (N,); None for a single regression (``n_actions == 1``)
         :param targets: Regression targets y, shape (N,)
         :raises NonFiniteStatisticsError: if features or targets contain NaN or inf
         """
         features = features.detach().to(th.float64)
         targets = targets.detach().reshape(-1).to(th.float64)
-        actions = actions.detach().reshape(-1).long()
         if features.ndim != 2 or features.shape[1] != self.features_dim:
             raise ValueError(f"features must have shape (N, {self.features_dim}), got {tuple(features.shape)}")
-        if not (features.shape[0] == actions.shape[0] == targets.shape[0]):
+        if not (features.shape[0] == targets.shape[0] and (actions is None or actions.numel() == targets.shape[0])):
             raise ValueError("features, actions and targets must have the same number of samples")
-        if not (th.isfinite(features).all() and th.isfinite(targets).all()):
+        if not bool(th.isfinite(features).all() & th.isfinite(targets).all()):
             raise NonFiniteStatisticsError("non-finite features or targets in the posterior statistics")
-        if self.n_actions == 1:
+        if actions is None:
             # One regression (SU's reward model), often fed one sample per environment step: no grouping needed.
-            if bool((actions != 0).any()):
-                raise ValueError(f"actions must lie in [0, 1), got max {int(actions.max())}")
+            if self.n_actions != 1:
+                raise ValueError(f"actions are needed with {self.n_actions} regressions (n_actions)")
             self.gram[0].addmm_(features.T, features)
             self.feature_target[0].addmv_(features.T, targets)
             self.counts += features.shape[0]
             return
+        actions = actions.detach().reshape(-1).long()
         # Group the samples by action with one sort, then one GEMM per action (no loop over samples).
         order = th.argsort(actions, stable=True)
         counts = th.bincount(actions, minlength=self.n_actions)

@@ -148,6 +148,8 @@ class SU(OffPolicyAlgorithm):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
+    # Every n-th acting step also computes the mean-greedy actions, to log rollout/thompson_disagreement (as BDQN)
+    disagreement_every: int = 8
     su_net: SUNetwork
     su_net_target: SUNetwork
     q_net: SUQNetwork
@@ -250,6 +252,7 @@ class SU(OffPolicyAlgorithm):
         # Schedule counter, pickled with the model: Thompson draws made, one per environment redrawn
         self.n_thompson_resamples = 0
         self._action_pairs: list[th.Tensor] = []
+        self._n_action_calls = 0
         # phi(s, a) of the actions just taken, from the acting pass (None after uniformly random actions)
         self._acting_reward_features: th.Tensor | None = None
 
@@ -295,12 +298,15 @@ class SU(OffPolicyAlgorithm):
         if self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         assert self._last_obs is not None, "self._last_obs was not set"
+        self._n_action_calls += 1
+        compare = self._n_action_calls % self.disagreement_every == 0
         obs, _ = self.policy.obs_to_tensor(self._last_obs)
         with th.no_grad():
             actions, mean_actions, self._acting_reward_features = self.policy.thompson_actions(
-                obs, self.policy.posterior.thompson_noise
+                obs, self.policy.posterior.thompson_noise, compare
             )
-        self._action_pairs.append(actions != mean_actions)  # counted in bulk: no device sync per step
+        if mean_actions is not None:
+            self._action_pairs.append(actions != mean_actions)  # counted in bulk: no device sync per step
         action = actions.cpu().numpy()
         return action, action
 
@@ -327,8 +333,7 @@ class SU(OffPolicyAlgorithm):
                 phi, _ = self.su_net.features(obs)
             reward_features = phi[th.arange(phi.shape[0], device=self.device), action_tensor]
         reward_tensor = th.as_tensor(np.asarray(rewards, dtype=np.float64).reshape(-1), device=self.device)
-        single_output = th.zeros(reward_tensor.shape[0], dtype=th.long, device=self.device)
-        self.policy.posterior.statistics().update(reward_features, single_output, reward_tensor)
+        self.policy.posterior.statistics().update(reward_features, None, reward_tensor)
 
     def resample_weights(self, indices: list[int] | None = None) -> None:
         """
@@ -346,7 +351,7 @@ class SU(OffPolicyAlgorithm):
         self.n_thompson_resamples += self.n_envs if indices is None else len(indices)
 
     def pop_disagreement_rate(self) -> float | None:
-        """Fraction of the Thompson actions that differed from the mean-greedy action since the last call."""
+        """Fraction of the sampled Thompson actions that differed from the mean-greedy action since the last call."""
         if not self._action_pairs:
             return None
         rate = th.cat(self._action_pairs).float().mean().item()

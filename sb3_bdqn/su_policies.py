@@ -378,20 +378,24 @@ class SUPolicy(BasePolicy):
             return self.su_net(obs).argmax(dim=1).reshape(-1)
         return self.thompson_actions(obs, self.posterior.thompson_noise[:1])[0]
 
-    def thompson_actions(self, obs: PyTorchObs, noise: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def thompson_actions(
+        self, obs: PyTorchObs, noise: th.Tensor, with_mean_actions: bool = False
+    ) -> tuple[th.Tensor, th.Tensor | None, th.Tensor]:
         """
-        Greedy actions on ``psi^T (w + eps)``, ties broken at random, and on the mean ``psi^T w``, from one pass, which
-        also gives the reward features of the chosen actions (what the BLR observes for this step).
+        Greedy actions on ``psi^T (w + eps)``, ties broken at random, from one pass, which also gives the reward
+        features of the chosen actions (what the BLR observes for this step).
 
         :param obs: Observations, N rows
         :param noise: eps, shape (1, d) shared by every row, or (N, d): row i acts on ``w + noise[i]``
-        :return: ``(thompson_actions, mean_actions, reward_features)``, shapes (N,), (N,) and (N, d)
+        :param with_mean_actions: also return the greedy actions on the mean ``psi^T w`` (same pass)
+        :return: ``(thompson_actions, mean_actions or None, reward_features)``, shapes (N,), (N,) and (N, d)
         """
         phi, psi = self.su_net.features(obs)
         weights = self.su_net.reward_weights
         sampled = (psi @ (weights + noise).unsqueeze(-1)).squeeze(-1)
         actions = random_argmax(sampled)
-        return actions, (psi @ weights).argmax(dim=1), phi[th.arange(phi.shape[0], device=phi.device), actions]
+        mean_actions = (psi @ weights).argmax(dim=1) if with_mean_actions else None
+        return actions, mean_actions, phi[th.arange(phi.shape[0], device=phi.device), actions]
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

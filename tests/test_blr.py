@@ -152,6 +152,29 @@ def test_non_finite_statistics_raise():
     assert int(stats.counts.sum()) == 0  # nothing was added
 
 
+def test_single_regression_without_actions():
+    """``actions=None`` (one regression, SU's rewards): the same statistics and posterior as action 0 of every row."""
+    features, _, targets = (th.as_tensor(array) for array in make_data(n=50))
+    single = blr.BLRStatistics(1, features.shape[1])
+    for chunk in range(0, 50, 7):
+        single.update(features[chunk : chunk + 7], None, targets[chunk : chunk + 7])
+    expected_mean, expected_cov = numpy_posterior(
+        features.numpy(), np.zeros(50, dtype=int), targets.numpy(), 1, prior_variance=0.5, noise_variance=0.3
+    )
+    mean, chol = blr.posterior(single, 0.5, 0.3)
+    np.testing.assert_allclose(mean.numpy(), expected_mean, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(th.cholesky_inverse(chol[0]).numpy(), expected_cov[0], rtol=1e-6, atol=1e-9)
+    assert int(single.counts) == 50
+    queries = features[:5].double()
+    std = blr.predictive_std(chol, queries, th.zeros(5, dtype=th.long)).numpy()
+    np.testing.assert_allclose(std, np.sqrt(np.einsum("nd,de,ne->n", queries.numpy(), expected_cov[0], queries.numpy())))
+    with pytest.raises(ValueError, match="n_actions"):
+        blr.BLRStatistics(2, 3).update(th.ones(2, 3), None, th.zeros(2))
+    with pytest.raises(blr.NonFiniteStatisticsError):
+        single.update(th.full((1, features.shape[1]), float("nan")), None, th.zeros(1))
+    assert int(single.counts) == 50
+
+
 def test_predictive_std_matches_closed_form():
     features, actions, targets = make_data(n=300)
     _, _, chol = fit(features, actions, targets, 3)
