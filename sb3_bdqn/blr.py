@@ -55,6 +55,18 @@ class BLRStatistics:
         stats.gram, stats.feature_target, stats.counts = gram, feature_target, counts
         return stats
 
+    def decay(self, factor: float) -> None:
+        """
+        Exponential forgetting: scale what was accumulated so far by ``factor`` (``counts`` stay the raw numbers).
+
+        :param factor: Weight of the past, in (0, 1]
+        """
+        if not 0.0 < factor <= 1.0:
+            raise ValueError(f"the decay factor must lie in (0, 1], got {factor}")
+        if factor < 1.0:
+            self.gram.mul_(factor)
+            self.feature_target.mul_(factor)
+
     def update(self, features: th.Tensor, actions: th.Tensor | None, targets: th.Tensor) -> None:
         """
         Add a chunk of samples.

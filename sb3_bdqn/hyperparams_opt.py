@@ -144,7 +144,8 @@ def convert_su_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     hyperparams["sample_interval"] = None if resampling == "episode" else sample_interval
     hyperparams["max_grad_norm"] = SU_MAX_GRAD_NORMS[params.pop("max_grad_norm")]
     # Everything else is an SU argument under its own name
-    # (learning_rate, target_update_interval, n_policy_samples, prior_variance, noise_variance, policy_noise_scale)
+    # (learning_rate, target_update_interval, n_policy_samples, prior_variance, noise_variance, policy_noise_scale,
+    # posterior_decay)
     hyperparams.update(params)
     return hyperparams
 
@@ -188,6 +189,8 @@ def sample_su_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     trial.suggest_float("noise_variance", 1e-6, 10.0, log=True)
     # beta on the std of the pi_hat draws: 1e-3 (tabular tree spec) ... 1e-2 (tabular Deep Sea spec) ... 1 (acting spread)
     trial.suggest_float("policy_noise_scale", 1e-4, 1.0, log=True)
+    # BLR forgetting per observation: none (tabular code), 1e-5 (Atari code), up to a window of ~1,000 observations
+    trial.suggest_categorical("posterior_decay", [0.0, 1e-5, 1e-4, 1e-3])
 
     trial.set_user_attr("gamma", 1 - one_minus_gamma)
     trial.set_user_attr("batch_size", 2**batch_size_pow)

@@ -128,6 +128,9 @@ class SU(OffPolicyAlgorithm):
     :param policy_noise_scale: beta, the factor on the posterior std ``sqrt(psi^T Sigma psi)`` of each ``Q(s', a')``
         in the draws that estimate ``pi_hat`` (``policy_arg``: 0.01 in the authors' Deep Sea spec, 0.001 in their tree
         spec); 1 would follow the acting draws' spread, 0 makes ``pi_hat`` greedy on ``psi^T w`` (ties split evenly)
+    :param posterior_decay: forgetting of the BLR statistics: before each observation, the earlier ones are weighted by
+        ``1 - posterior_decay`` (0, the default: none, as the authors' tabular code; 1e-5 per sample in their Atari
+        code), so ``Sigma`` reflects about the last ``1 / posterior_decay`` observations instead of shrinking for ever
     :param max_grad_norm: The maximum value for the gradient clipping (None, the default: no clipping, as in the
         authors' tabular code; 10 in their Atari code)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
@@ -179,6 +182,7 @@ class SU(OffPolicyAlgorithm):
         covariance_scale: float = 1.0,
         n_policy_samples: int = 20,
         policy_noise_scale: float = 0.01,
+        posterior_decay: float = 0.0,
         max_grad_norm: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -211,6 +215,10 @@ class SU(OffPolicyAlgorithm):
                 raise ValueError(f"{scale_name} must be a finite float >= 0, got {scale!r}")
         if not (0.0 <= gamma <= 1.0):
             raise ValueError(f"gamma must lie in [0, 1], got {gamma!r}")
+        if isinstance(posterior_decay, bool) or not (
+            isinstance(posterior_decay, int | float) and 0.0 <= posterior_decay < 1.0
+        ):
+            raise ValueError(f"posterior_decay must lie in [0, 1), got {posterior_decay!r}")
 
         super().__init__(
             policy,
@@ -246,6 +254,7 @@ class SU(OffPolicyAlgorithm):
         self.covariance_scale = covariance_scale
         self.n_policy_samples = n_policy_samples
         self.policy_noise_scale = policy_noise_scale
+        self.posterior_decay = posterior_decay
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs:
         self._n_calls = 0
@@ -333,7 +342,10 @@ class SU(OffPolicyAlgorithm):
                 phi, _ = self.su_net.features(obs)
             reward_features = phi[th.arange(phi.shape[0], device=self.device), action_tensor]
         reward_tensor = th.as_tensor(np.asarray(rewards, dtype=np.float64).reshape(-1), device=self.device)
-        self.policy.posterior.statistics().update(reward_features, None, reward_tensor)
+        stats = self.policy.posterior.statistics()
+        # Every earlier observation ages by one step per environment that just stepped
+        stats.decay((1.0 - self.posterior_decay) ** reward_tensor.shape[0])
+        stats.update(reward_features, None, reward_tensor)
 
     def resample_weights(self, indices: list[int] | None = None) -> None:
         """

@@ -175,6 +175,18 @@ def test_single_regression_without_actions():
     assert int(single.counts) == 50
 
 
+def test_decay_scales_the_past_only():
+    stats = blr.BLRStatistics(2, 3)
+    stats.update(th.ones(2, 3), th.tensor([0, 1]), th.tensor([1.0, 2.0]))
+    stats.decay(0.5)
+    stats.update(th.ones(1, 3), th.tensor([0]), th.tensor([4.0]))
+    assert th.allclose(stats.gram[0], th.full((3, 3), 1.5, dtype=th.float64))
+    assert th.allclose(stats.feature_target, th.tensor([[4.5] * 3, [1.0] * 3], dtype=th.float64))
+    assert stats.counts.tolist() == [2, 1]
+    with pytest.raises(ValueError, match="decay"):
+        stats.decay(0.0)
+
+
 def test_predictive_std_matches_closed_form():
     features, actions, targets = make_data(n=300)
     _, _, chol = fit(features, actions, targets, 3)

@@ -123,6 +123,23 @@ def test_thompson_probabilities_hand_computed():
     assert set(random_argmax(th.tensor([[1.0, 3.0, 3.0]]).expand(200, 3)).tolist()) == {1, 2}
 
 
+def test_posterior_decay_weights_observations_by_age():
+    """posterior_decay: Sigma^-1 = I / s_p^2 + sum_i (1 - decay)^(age_i) phi_i phi_i^T / s_n^2, age 0 for the last step."""
+    model = small_model(IdentityEnv(4, ep_length=7), learning_starts=10**6, posterior_decay=0.05, seed=0)
+    model.learn(60)
+    buffer, posterior = model.replay_buffer, model.policy.posterior
+    assert buffer is not None
+    obs, _ = model.policy.obs_to_tensor(buffer.observations[:60, 0].reshape(-1))
+    with th.no_grad():
+        phi, _ = model.su_net.features(obs)
+    features = phi[th.arange(60), th.as_tensor(buffer.actions[:60, 0, 0]).long()].double().numpy()
+    rewards = buffer.rewards[:60, 0].astype(np.float64)
+    weights = 0.95 ** np.arange(59, -1, -1)
+    np.testing.assert_allclose(posterior.gram[0].numpy(), (features * weights[:, None]).T @ features, rtol=1e-6)
+    np.testing.assert_allclose(posterior.feature_target[0].numpy(), features.T @ (weights * rewards), rtol=1e-6, atol=1e-9)
+    assert int(posterior.counts) == 60
+
+
 def test_q_std_matches_numpy():
     """``sqrt(psi^T Sigma psi)`` per (s, a) from the factor of ``Sigma^-1``."""
     model = small_model(IdentityEnv(4, ep_length=7), learning_starts=10**6, seed=0)
@@ -374,6 +391,7 @@ def test_cnn_and_dict_observations():
         (dict(noise_variance=-1.0), "noise_variance"),
         (dict(covariance_scale=-0.1), "covariance_scale"),
         (dict(policy_noise_scale=float("inf")), "policy_noise_scale"),
+        (dict(posterior_decay=1.0), "posterior_decay"),
         (dict(sample_interval=0), "sample_interval"),
         (dict(sample_interval=2.5), "sample_interval"),
         (dict(sample_interval=None, resample_on_episode_end=False), "resample_on_episode_end"),

@@ -490,7 +490,10 @@ def test_sampler_gives_su_arguments():
         assert net.psi_init == SU_PSI_INITS[raw["psi_init"]]
         assert model.resample_on_episode_end == (raw["resampling"] != "interval")
         assert model.sample_interval == (None if raw["resampling"] == "episode" else raw["sample_interval"])
-        for name in ("prior_variance", "noise_variance", "n_policy_samples", "target_update_interval", "policy_noise_scale"):
+        for name in (
+            "prior_variance", "noise_variance", "n_policy_samples", "target_update_interval", "policy_noise_scale",
+            "posterior_decay",
+        ):  # fmt: skip
             assert getattr(model, name) == raw[name]
         seen.add(raw["resampling"])
         study.tell(trial, 0.0)
