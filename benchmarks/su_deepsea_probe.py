@@ -19,7 +19,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bdqn import SU
+from sb3_bdqn import SU, blr
 from sb3_bdqn.envs.deep_sea_scoring import is_bsuite_logged
 
 #: hyperparams/su.yml DeepSea-v0
@@ -35,6 +35,17 @@ class DepthLog(BaseCallback):
         self.bad = 0
         self.solved: dict[float, int | None] = {0.9: None, 0.8: None}
 
+    def unvisited_value(self) -> str:
+        """Q of a never-visited (s, a), where psi keeps its initial weights (psi_init = 1: all ones): mean and std."""
+        model = self.model
+        assert isinstance(model, SU)
+        ones = th.ones(1, 1, model.policy.su_net.reward_features_dim)
+        # Sigma from the statistics now, without touching the run's own factor
+        _, precision_cholesky = blr.posterior(model.policy.posterior.statistics(), model.prior_variance, model.noise_variance)
+        mean = float(ones[0, 0] @ model.su_net.reward_weights.detach())
+        std = float(blr.predictive_std(precision_cholesky, ones[0], th.zeros(1, dtype=th.long))[0])
+        return f"unvisited Q: mean {mean:+.4f}, posterior std {std:.4f}"
+
     def _on_step(self) -> bool:
         for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
             if not done:
@@ -48,7 +59,10 @@ class DepthLog(BaseCallback):
                     self.solved[threshold] = episode
             if episode % self.report_every == 0:
                 recent = self.depths[-self.report_every :]
-                print(f"episode {episode}: depth mean {np.mean(recent):.2f} max {max(recent)}, treasures {self.treasures}")
+                print(
+                    f"episode {episode}: depth mean {np.mean(recent):.2f} max {max(recent)}, treasures {self.treasures}; "
+                    + self.unvisited_value()
+                )
         return self.solved[0.8] is None
 
 
