@@ -4,8 +4,8 @@ Floating-point mode for gradient steps on CPU.
 BDQN's head weights are small (prior variance 1e-3), so the gradients reaching its torso are ~30x smaller than
 DQN's, and the optimizer's running moments of parameters whose gradient is (often) zero decay geometrically
 through the float32 denormal range (below 1.2e-38). x86 CPUs handle denormal operands in microcode, tens of times
-slower: measured on MinAtar Breakout, a quarter of the first moment of the 128 x 1024 layer was denormal, and an
-Adam step over it took 2.2-3.3 ms instead of 0.6 ms (benchmarks/overhead.py, docs/results.md). Flushing denormals
+slower: on MinAtar Breakout, BDQN without the flushing ran at 1.24x DQN's step time, with it at 1.04x
+(benchmarks/overhead.py prints both and the denormal share of each model's optimizer moments). Flushing denormals
 to zero changes values only below 1.2e-38.
 """
 

@@ -25,6 +25,19 @@ SMALL = dict(
 )
 
 
+def record_batch_rows(module: th.nn.Module, monkeypatch) -> list[int]:
+    """The number of rows of every batch that ``module`` is called on from now on."""
+    rows: list[int] = []
+    forward = module.forward
+
+    def spy(obs: th.Tensor) -> th.Tensor:
+        rows.append(obs.shape[0])
+        return forward(obs)
+
+    monkeypatch.setattr(module, "forward", spy)
+    return rows
+
+
 def trained_model(**kwargs) -> BDQN:
     model = BDQN("MlpPolicy", "CartPole-v1", seed=0, **{**SMALL, **kwargs})
     model.learn(200)
@@ -140,14 +153,7 @@ def test_refresh_streams_in_bounded_chunks(monkeypatch):
     )
     model.learn(5_500)  # random warm-up actions only: fills the replay
     model.posterior_chunk_size = 512
-    rows: list[int] = []
-    forward = model.feature_net.forward
-
-    def spy(obs: th.Tensor) -> th.Tensor:
-        rows.append(obs.shape[0])
-        return forward(obs)
-
-    monkeypatch.setattr(model.feature_net, "forward", spy)
+    rows = record_batch_rows(model.feature_net, monkeypatch)
     model.update_posterior()
     assert max(rows) == 512 and sum(rows) == 2 * 5_000  # phi(x) and phi(x') of every sample (double_q)
 
@@ -213,14 +219,7 @@ def test_double_q_pass_layout(joint_pass, expected_rows, monkeypatch):
     model = trained_model()
     model.double_q_joint_pass = joint_pass
     batch = fixed_batch(model, 32)
-    rows: list[int] = []
-    forward = model.feature_net.forward
-
-    def spy(obs: th.Tensor) -> th.Tensor:
-        rows.append(obs.shape[0])
-        return forward(obs)
-
-    monkeypatch.setattr(model.feature_net, "forward", spy)
+    rows = record_batch_rows(model.feature_net, monkeypatch)
     features, next_features = model._online_features(batch.observations, batch.next_observations)
     assert rows == expected_rows and features.requires_grad and next_features is not None
     assert not next_features.requires_grad
