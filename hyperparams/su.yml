@@ -32,8 +32,9 @@ DeepSea-v0:
   policy_kwargs: "dict(net_arch=[], phi_net_arch=[20], reward_features_dim=20, psi_init=1.0)"
   # Tabular: Adam 1e-3.
   learning_rate: !!float 1e-3
-  # Tabular: replay of 10,000 transitions.
-  buffer_size: 10000
+  # Deviation, measured (docs/results.md, Deep Sea probes on tuning seeds 100/101): every transition kept, which a
+  # 10,000-episode budget needs up to N = 100; the tabular code's last 10,000 lose the deep transitions at N >= 36.
+  buffer_size: 1000000
   # Tabular: acts by Thompson sampling and trains from the first episode (no random warm-up).
   learning_starts: 0
   # Tabular: batch 100.

@@ -39,7 +39,9 @@ def thompson_probabilities(q_values: th.Tensor, q_stds: th.Tensor, n_samples: in
     """
     draws = q_values + q_stds * th.randn(n_samples, *q_values.shape, dtype=q_values.dtype, device=q_values.device)
     choices = random_argmax(draws)
-    return F.one_hot(choices, q_values.shape[-1]).to(q_values.dtype).mean(dim=0)
+    # A comparison instead of F.one_hot, whose range check synchronises a GPU at every gradient step
+    actions = th.arange(q_values.shape[-1], device=q_values.device)
+    return (choices.unsqueeze(-1) == actions).to(q_values.dtype).mean(dim=0)
 
 
 def expected_sarsa_targets(
@@ -95,7 +97,8 @@ class SU(OffPolicyAlgorithm):
     :param env: The environment to learn from (if registered in Gym, can be str)
     :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0).
         Adam 1e-3 in the authors' tabular code.
-    :param buffer_size: size of the replay buffer (10,000 in the authors' tabular code)
+    :param buffer_size: size of the replay buffer (1,000,000 as SB3's DQN; the authors' tabular code keeps the last
+        10,000 transitions, which loses the deep Deep Sea transitions from N = 36 on: docs/results.md)
     :param learning_starts: how many steps of the model to collect transitions for before learning starts (0: the
         authors' tabular agent acts by Thompson sampling and trains from the first episode; before ``learning_starts``
         SB3 acts uniformly at random)
@@ -164,7 +167,7 @@ class SU(OffPolicyAlgorithm):
         policy: str | type[SUPolicy],
         env: GymEnv | str,
         learning_rate: float | Schedule = 1e-3,
-        buffer_size: int = 10_000,
+        buffer_size: int = 1_000_000,
         learning_starts: int = 0,
         batch_size: int = 100,
         tau: float = 1.0,

@@ -295,7 +295,8 @@ class SUPolicy(BasePolicy):
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
-    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer.
+        Adam and AdamW run torch's fused implementation unless these set ``fused`` or ``foreach``.
     """
 
     su_net: SUNetwork
@@ -350,8 +351,13 @@ class SUPolicy(BasePolicy):
         self.posterior = SUPosterior(self.su_net.reward_features_dim).to(self.device)
         # A tuple is not registered as a submodule, so the state dict (the file format) keeps one copy of each tensor.
         self._q_networks = (SUQNetwork(self.su_net), SUQNetwork(self.su_net_target))
+        optimizer_kwargs = dict(self.optimizer_kwargs)
+        if self.optimizer_class in (th.optim.Adam, th.optim.AdamW) and not {"fused", "foreach"} & optimizer_kwargs.keys():
+            # One fused kernel per step: phi and psi give SU ~1.5x the parameters of DQN's head on the same torso,
+            # and the per-tensor Adam passes dominated SU's gradient step on CPU. Same update, same rounding class.
+            optimizer_kwargs["fused"] = True
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
-            self.su_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+            self.su_net.parameters(), lr=lr_schedule(1), **optimizer_kwargs
         )
 
     @property

@@ -35,14 +35,14 @@ def small_model(env="CartPole-v1", **kwargs) -> SU:
 def test_public_api_and_paper_defaults():
     assert SU.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
     model = SU("MlpPolicy", DeepSea(size=5))
-    # the authors' tabular Deep Sea settings
+    # the authors' tabular Deep Sea settings, except the replay: SB3 DQN's 1e6, every transition in a Deep Sea budget
     assert (model.prior_variance, model.noise_variance, model.gamma, model.policy_noise_scale) == (1.0, 1.0, 1.0, 0.01)
-    assert (model.batch_size, model.buffer_size, model.learning_rate, model.gradient_steps) == (100, 10_000, 1e-3, 40)
+    assert (model.batch_size, model.buffer_size, model.learning_rate, model.gradient_steps) == (100, 1_000_000, 1e-3, 40)
     assert (model.train_freq.frequency, model.train_freq.unit.value) == (1, "episode")
     assert model.n_policy_samples == 20 and model.resample_on_episode_end and model.sample_interval is None
     policy = model.policy
     assert policy.su_net.reward_features_dim == 20 and policy.posterior.thompson_noise.shape == (1, 20)
-    assert isinstance(policy.optimizer, th.optim.Adam)
+    assert isinstance(policy.optimizer, th.optim.Adam) and policy.optimizer.defaults["fused"]
     # one optimizer over the online network, w included; the posterior holds buffers only
     assert {id(p) for group in policy.optimizer.param_groups for p in group["params"]} == {
         id(p) for p in policy.su_net.parameters()
