@@ -35,6 +35,18 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecTransposeImage
 from sb3_bdqn import BDQN, SU
 from sb3_bdqn.ddqn import DDQN
 
+MODEL_NAMES = ("bdqn", "bdqn_two_passes", "bdqn_unflushed", "bdqn_max", "dqn", "dqn_fused", "ddqn", "su")
+LABELS = {
+    "bdqn": "BDQN stacked pass",
+    "bdqn_two_passes": "BDQN two passes",
+    "bdqn_unflushed": "BDQN two passes without denormal flushing",
+    "bdqn_max": "BDQN double_q=False",
+    "dqn": "DQN",
+    "dqn_fused": "DQN fused Adam",
+    "ddqn": "DDQN",
+    "su": "SU",
+}
+
 
 def make_env(env_id: str) -> gym.Env:
     if env_id.startswith("MinAtar/"):
@@ -84,19 +96,30 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tu
     # would otherwise restart with every timed learn() call. DDQN has BDQN's number of forward passes per
     # gradient step (Eq. 9 needs the online torso at x' too), so BDQN / DDQN isolates the BLR machinery.
     epsilon: dict[str, Any] = dict(exploration_initial_eps=0.05, exploration_final_eps=0.05)
-    joint, two_passes, unflushed = (BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs) for _ in range(3))
-    joint.double_q_joint_pass = True
-    two_passes.double_q_joint_pass = unflushed.double_q_joint_pass = False
-    models: dict[str, BaseAlgorithm] = {
-        "bdqn": joint,
-        "bdqn_two_passes": two_passes,
+
+    def bdqn(double_q_joint_pass: bool, **kwargs: Any) -> BDQN:
+        model = BDQN("MlpPolicy", make_env(env_id), **bdqn_kwargs, **kwargs)
+        model.double_q_joint_pass = double_q_joint_pass
+        return model
+
+    factories: dict[str, Callable[[], BaseAlgorithm]] = {
+        "bdqn": lambda: bdqn(True),
+        "bdqn_two_passes": lambda: bdqn(False),
         # the CPU default without the denormal flushing of its gradient steps (sb3_bdqn.numerics), for comparison
-        "bdqn_unflushed": unflushed,
-        "bdqn_max": BDQN("MlpPolicy", make_env(env_id), double_q=False, **bdqn_kwargs),
-        "dqn": DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
-        "ddqn": DDQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
+        "bdqn_unflushed": lambda: bdqn(False),
+        "bdqn_max": lambda: bdqn(False, double_q=False),
+        "dqn": lambda: DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
+        # SB3's DQN with the fused Adam kernel that SU uses by default: the like-for-like baseline for SU
+        "dqn_fused": lambda: DQN(
+            "MlpPolicy",
+            make_env(env_id),
+            policy_kwargs={**policy_kwargs, "optimizer_kwargs": {"fused": True}},
+            **epsilon,
+            **common,
+        ),
+        "ddqn": lambda: DDQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
         # SU with the heads, schedule and draws of its CartPole / MinAtar presets (hyperparams/su.yml) on the same torso
-        "su": SU(
+        "su": lambda: SU(
             "MlpPolicy",
             make_env(env_id),
             sample_interval=250,
@@ -107,6 +130,7 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tu
             **common,
         ),
     }
+    models = {name: factories[name]() for name in MODEL_NAMES if name in args.models or name == "dqn"}
 
     def learn(name: str, steps: int, **kwargs: Any) -> None:
         if name != "bdqn_unflushed":
@@ -280,6 +304,9 @@ def main() -> None:
     parser.add_argument("--memory-batch-sizes", nargs="+", type=int, default=[10_000, 100_000])
     parser.add_argument("--measure-memory", type=int, default=None, help=argparse.SUPPRESS)  # child process
     parser.add_argument("--envs", nargs="+", default=["CartPole-v1", "MinAtar/Breakout-v1"])
+    parser.add_argument(
+        "--models", nargs="+", choices=MODEL_NAMES, default=list(MODEL_NAMES), help="what to time (DQN always: the baseline)"
+    )
     args = parser.parse_args()
     th.set_num_threads(args.threads)
     if args.measure_memory is not None:
@@ -301,24 +328,16 @@ def main() -> None:
             "BDQN runs it stacked with x (double_q_joint_pass=True; default on GPUs) or as a second pass (default on CPU)."
         )
         for env_id in args.envs:
-            policy_kwargs = cases[env_id]
-            times, models = step_times(env_id, policy_kwargs, args)
-            bdqn, two, unflushed, bdqn_max, dqn, ddqn, su = (
-                np.array(times[name])
-                for name in ("bdqn", "bdqn_two_passes", "bdqn_unflushed", "bdqn_max", "dqn", "ddqn", "su")
-            )
+            times, models = step_times(env_id, cases[env_id], args)
+            ms = {name: np.array(values) for name, values in times.items()}
+            print(f"  {env_id:20s} ms/step " + ", ".join(f"{LABELS[name]} {1e3 * t.mean():.3f}" for name, t in ms.items()))
+            ratios = [(name, "dqn") for name in ms if name != "dqn"]
+            ratios += [pair for pair in (("bdqn", "ddqn"), ("su", "dqn_fused")) if set(pair) <= ms.keys()]
+            for name, baseline in ratios:
+                ratio = ms[name].sum() / ms[baseline].sum()
+                rounds = ", ".join(f"{r:.2f}" for r in ms[name] / ms[baseline])
+                print(f"  {'':20s} {LABELS[name]} / {LABELS[baseline]} {ratio:.3f} (rounds {rounds})")
             print(
-                f"  {env_id:20s} ms/step DQN {1e3 * dqn.mean():.3f}, DDQN {1e3 * ddqn.mean():.3f}, "
-                f"BDQN stacked pass {1e3 * bdqn.mean():.3f}, BDQN two passes {1e3 * two.mean():.3f}, "
-                f"BDQN double_q=False {1e3 * bdqn_max.mean():.3f}\n"
-                f"  {'':20s} BDQN stacked/DQN {bdqn.sum() / dqn.sum():.3f} "
-                f"(rounds {', '.join(f'{r:.2f}' for r in bdqn / dqn)}), "
-                f"BDQN two passes/DQN {two.sum() / dqn.sum():.3f}, BDQN/DDQN {bdqn.sum() / ddqn.sum():.3f}, "
-                f"BDQN double_q=False / DQN {bdqn_max.sum() / dqn.sum():.3f}\n"
-                f"  {'':20s} BDQN two passes without denormal flushing {1e3 * unflushed.mean():.3f} ms/step, "
-                f"/DQN {unflushed.sum() / dqn.sum():.3f}\n"
-                f"  {'':20s} SU {1e3 * su.mean():.3f} ms/step, SU/DQN {su.sum() / dqn.sum():.3f} "
-                f"(rounds {', '.join(f'{r:.2f}' for r in su / dqn)})\n"
                 f"  {'':20s} optimizer moments that are float32 denormals at the end (BDQN and SU flush them during "
                 f"their gradient steps, SB3's DQN does not): "
                 + ", ".join(f"{name} {100 * denormal_share(model):.1f}%" for name, model in models.items())

@@ -59,6 +59,27 @@ def test_public_api_and_paper_defaults():
     assert (policy.su_net.psi_net.weight == 1).all() and (policy.su_net.reward_weights == 0).all()
 
 
+@pytest.mark.parametrize(
+    "optimizer_class, optimizer_kwargs, fused",
+    [
+        (th.optim.Adam, dict(eps=1e-5), True),  # the user's arguments kept, fused added
+        (th.optim.AdamW, None, True),
+        (th.optim.Adam, dict(foreach=True), None),  # the user chose an implementation
+        (th.optim.Adam, dict(fused=False), False),
+        (th.optim.RMSprop, None, "absent"),  # no fused kernel asked of other optimizers
+    ],
+)
+def test_fused_adam_unless_the_user_chooses(optimizer_class, optimizer_kwargs, fused):
+    model = small_model(policy_kwargs=dict(net_arch=[16], optimizer_class=optimizer_class, optimizer_kwargs=optimizer_kwargs))
+    defaults = model.policy.optimizer.defaults
+    assert defaults.get("fused", "absent") == fused
+    if optimizer_kwargs:
+        assert all(defaults[name] == value for name, value in optimizer_kwargs.items())
+        assert model.policy.optimizer_kwargs == optimizer_kwargs  # saved as given: the choice is made again on load
+    model.learn(40)
+    assert model._n_updates > 0  # the optimizer stepped on this device
+
+
 def test_q_net_surface():
     model = small_model(seed=0)
     model.learn(200)
