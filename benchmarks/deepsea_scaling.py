@@ -160,6 +160,22 @@ def median_solved(values: Sequence[int | None]) -> float:
     return float(np.median(ordered)) if ordered else math.nan
 
 
+def growth_exponent(runs: Sequence[Run], threshold: float = 0.9) -> float:
+    """
+    Least-squares slope of log(median episodes to solve) on log N over the sizes whose median is finite (solved on at
+    least half the seeds): episodes to solve grow as ~N^slope. NaN with fewer than two such sizes.
+    """
+    points = [
+        (size, median_solved([run.solved_at[threshold] for run in runs if run.size == size]))
+        for size in sorted({run.size for run in runs})
+    ]
+    finite = [(size, median) for size, median in points if math.isfinite(median)]
+    if len(finite) < 2:
+        return math.nan
+    sizes, medians = zip(*finite, strict=True)
+    return float(np.polyfit(np.log(sizes), np.log(medians), 1)[0])
+
+
 def scores(runs: Sequence[Run], sizes: Sequence[int], threshold: float) -> dict[int, float]:
     """:return: ``{seed: bsuite score}``: fraction of ``sizes`` whose run counts (sizes not run count as failures)"""
     seeds = sorted({run.seed for run in runs})
@@ -190,8 +206,10 @@ def report(runs: Sequence[Run], sizes: Sequence[int], every_episode: bool = Fals
         f"2^N + {BSUITE_FORGIVENESS:g} episodes and within the budget; score = fraction of the {len(sizes)} sizes of the",
         f"sweep ({min(sizes)}..{max(sizes)}) that count, mean over seeds [per seed]; sizes not run count as failures.",
         "",
-        "| algo | sizes run | runs | score @0.9 | score @0.8 | runs that count @0.9 | wall-clock h (sum) |",
-        "|---|---|---|---|---|---|---|",
+        "Growth: least-squares slope of log(median episodes to solve @0.9) on log N over the sizes with a finite median.",
+        "",
+        "| algo | sizes run | runs | score @0.9 | score @0.8 | runs that count @0.9 | growth N^k @0.9 | wall-clock h (sum) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     algos = list(dict.fromkeys(run.algo for run in runs))
     for algo in algos:
@@ -202,6 +220,7 @@ def report(runs: Sequence[Run], sizes: Sequence[int], every_episode: bool = Fals
             per_seed = scores(part, sizes, threshold)
             cells.append(f"{np.mean(list(per_seed.values())):.3f} [{', '.join(f'{v:.3f}' for v in per_seed.values())}]")
         cells.append(f"{sum(run.counts(0.9) for run in part)}/{len(part)}")
+        cells.append(_fmt(growth_exponent(part), 2))
         cells.append(f"{np.nansum([run.wall_clock_s for run in part]) / 3600:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     for algo in algos:

@@ -74,6 +74,10 @@ def test_scaling_report_and_plot(tmp_path: Path, scaling: dict) -> None:
     run.solved_at[0.9], run.budget_episodes = 500, 400
     assert not run.counts(0.9)
     assert math.isinf(scaling["median_solved"]([None, None, 5])) and scaling["median_solved"]([3, None, 5]) == 5
+    # Growth exponent: with N = 10 unsolved on both seeds, only N = 12 has a finite median -> NaN
+    run.solved_at[0.9] = None
+    assert math.isnan(scaling["growth_exponent"](runs))
+    run.solved_at[0.9] = 12
 
     png = tmp_path / "img" / "scaling.png"
     text = tmp_path / "scaling.md"
@@ -82,7 +86,20 @@ def test_scaling_report_and_plot(tmp_path: Path, scaling: dict) -> None:
     assert "| su | 2 of 21 (10, 12) | 3 |" in report
     assert "0.048 [0.095, 0.000]" in report  # mean over seeds at 0.9: (2/21 + 0) / 2
     assert "| 10 | 2 | not solved | 12, not solved |" in report
+    assert "| 2/3 | - |" in report  # one finite median (N = 12): no growth exponent
     assert png.stat().st_size > 10_000
+
+
+def test_growth_exponent_of_a_power_law(scaling: dict) -> None:
+    """Medians that follow 3 N^2.5 exactly give the exponent 2.5; a size solved on fewer than half the seeds is left out."""
+
+    def run(size: int, seed: int, solved: float | None) -> object:
+        return scaling["Run"]("su", size, seed, 10_000, 10_000, 1.0, solved_at={0.9: solved})
+
+    # the seeds spread around the law, the median (seed 1) on it
+    runs = [run(size, seed, 3 * size**2.5 * (1 + 0.1 * (seed - 1))) for size in (10, 20, 40) for seed in range(3)]
+    runs += [run(50, 0, 10.0), run(50, 1, None), run(50, 2, None)]  # median unsolved: left out
+    assert scaling["growth_exponent"](runs) == pytest.approx(2.5)
 
 
 def test_scaling_without_results_csv(tmp_path: Path, scaling: dict) -> None:
