@@ -353,8 +353,8 @@ class SUPolicy(BasePolicy):
         self._q_networks = (SUQNetwork(self.su_net), SUQNetwork(self.su_net_target))
         optimizer_kwargs = dict(self.optimizer_kwargs)
         if self.optimizer_class in (th.optim.Adam, th.optim.AdamW) and not {"fused", "foreach"} & optimizer_kwargs.keys():
-            # One fused kernel per step: phi and psi give SU ~1.5x the parameters of DQN's head on the same torso,
-            # and the per-tensor Adam passes dominated SU's gradient step on CPU. Same update, same rounding class.
+            # One fused kernel per step: SU's two heads of d |A| outputs (~1.5x DQN's parameters on the MinAtar torso)
+            # made Adam's per-tensor passes the largest extra cost of its CPU gradient step. Same update up to rounding.
             optimizer_kwargs["fused"] = True
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
             self.su_net.parameters(), lr=lr_schedule(1), **optimizer_kwargs
