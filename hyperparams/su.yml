@@ -142,10 +142,11 @@ MinAtar/Breakout-v1: &minatar-su
   n_timesteps: !!float 1e5
   policy: 'CnnPolicy'
   # Torso: MinAtarCNN (16-filter 3x3 conv + FC 128, the bdqn/dqn MinAtar network); heads as the Atari code
-  # (phi = ReLU(Linear(torso, d |A|)), d = 64); psi with torch's init (SU's CnnPolicy default); Adam (both code
-  # bases; the bdqn preset uses MinAtar DQN's RMSProp).
+  # (phi = ReLU(Linear(torso, d |A|)) L2-normalised per (s, a), d = 64); psi with torch's init (SU's CnnPolicy
+  # default); Adam (both code bases; the bdqn preset uses MinAtar DQN's RMSProp). Without the normalisation the
+  # scale of phi drifts (|phi| ~ 1e3, |w| ~ 1e-3 on a tuning seed, docs/results.md) and SU barely learns Breakout.
   policy_kwargs: "dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[], phi_net_arch=[],
-    reward_features_dim=64, psi_init=None)"
+    reward_features_dim=64, psi_init=None, normalize_reward_features=True)"
   # The bdqn MinAtar rate (MinAtar DQN's 2.5e-4), between the tabular 1e-3 and the Atari 5e-5 (tuned for 1e8 steps).
   learning_rate: !!float 2.5e-4
   # bdqn MinAtar preset.
@@ -183,11 +184,9 @@ MinAtar/Freeway-v1:
 MinAtar/Seaquest-v1:
   <<: *minatar-su
 
-# Atari: the paper's settings (Atari code). Not reproduced, because SU here lacks them: phi L2-normalised per (s, a)
-# (here plain ReLU features); the decayed precision P = I + sum (1 - 1e-5)^age phi phi^T (here no decay: every
-# step counts forever) with an SVD pseudo-inverse (here float64 Cholesky); psi(s, a) = ReLU(u_a + u_shared) with a
-# shared part (here one linear layer per action, no ReLU); the extra N(0, beta^2) noise on Q~ at every step (here
-# none); pi_hat's normals spread by the variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std);
+# Atari: the paper's settings (Atari code). Not reproduced, because SU here lacks them: the SVD pseudo-inverse of the
+# precision (here float64 Cholesky); psi(s, a) = ReLU(u_a + u_shared) with a shared part (here one linear layer per
+# action, no ReLU); the extra N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals spread by the variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std);
 # a Huber reward loss (here MSE) and phi not detached in the psi target (here detached, as the tabular code).
 atari:
   # Standard SB3 Atari protocol, as the bdqn atari preset (noop reset, frame skip 4 with max-pool, 84x84 grey,
@@ -198,9 +197,10 @@ atari:
   frame_stack: 4
   policy: 'CnnPolicy'
   # Atari code: Nature-DQN conv torso -> ReLU(1024) (NatureCNN with features_dim 1024); phi = ReLU(Linear(1024,
-  # 64 |A|)) (phi_net_arch []), d = 64; psi linear from the 1024 features with torch's init; Adam (SU's default).
+  # 64 |A|)) (phi_net_arch []) L2-normalised per (s, a), d = 64; psi linear from the 1024 features with torch's
+  # init; Adam (SU's default).
   policy_kwargs: "dict(features_extractor_kwargs=dict(features_dim=1024), net_arch=[], phi_net_arch=[],
-    reward_features_dim=64, psi_init=None)"
+    reward_features_dim=64, psi_init=None, normalize_reward_features=True)"
   # The Atari code runs 1e8 agent steps; 1e7 = the zoo's Atari budget and the bdqn atari preset's (pass -n 100000000
   # for the paper's).
   n_timesteps: !!float 1e7
@@ -228,10 +228,11 @@ atari:
   # interval the code does not; its help string says it does).
   sample_interval: 250
   resample_on_episode_end: False
-  # Atari code: Sigma = beta^2 P^-1 with beta = 1e-3 and P = I + sum phi phi^T, i.e. prior and noise variance
-  # beta^2 = 1e-6 (without the code's decay and phi normalisation, see above).
+  # Atari code: Sigma = beta^2 P^-1 with beta = 1e-3 and P = I + sum (1 - 1e-5)^age phi phi^T (unit-norm phi),
+  # i.e. prior and noise variance beta^2 = 1e-6 and a decay of 1e-5 per observation.
   prior_variance: !!float 1e-6
   noise_variance: !!float 1e-6
+  posterior_decay: !!float 1e-5
   # Paper: draws from N(0, Sigma) itself.
   covariance_scale: 1.0
   # Atari code: 100 draws estimate pi_hat, spread by the variance beta^2 psi^T P^-1 psi, i.e. beta sqrt(psi^T P^-1 psi)

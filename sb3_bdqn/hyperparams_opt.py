@@ -137,6 +137,7 @@ def convert_su_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
         "net_arch": SU_NET_ARCHS[params.pop("net_arch")],
         "reward_features_dim": params.pop("reward_features_dim"),
         "psi_init": SU_PSI_INITS[params.pop("psi_init")],
+        "normalize_reward_features": params.pop("normalize_reward_features"),
     }
     resampling = params.pop("resampling")
     sample_interval = params.pop("sample_interval", None)
@@ -175,6 +176,8 @@ def sample_su_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     # d: 20 (tabular Deep Sea), 64 (Atari)
     trial.suggest_categorical("reward_features_dim", [16, 32, 64, 128])
     trial.suggest_categorical("psi_init", list(SU_PSI_INITS))
+    # unit-norm phi(s, a): the authors' Atari code (True), their tabular code (False)
+    trial.suggest_categorical("normalize_reward_features", [True, False])
     # 1 (tabular: no target network) ... 10k (Atari), in environment steps
     trial.suggest_int("target_update_interval", 1, 20_000, log=True)
     resampling = trial.suggest_categorical("resampling", list(SU_RESAMPLING))

@@ -21,7 +21,7 @@ from torch.nn import functional as F
 from sb3_bdqn import blr
 from sb3_bdqn.callbacks import crossed_multiple
 from sb3_bdqn.numerics import flushed_denormals
-from sb3_bdqn.su_policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, random_argmax
+from sb3_bdqn.su_policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, near_maxima
 
 SelfSU = TypeVar("SelfSU", bound="SU")
 
@@ -29,8 +29,9 @@ SelfSU = TypeVar("SelfSU", bound="SU")
 def thompson_probabilities(q_values: th.Tensor, q_stds: th.Tensor, n_samples: int) -> th.Tensor:
     """
     Monte-Carlo estimate of ``pi_hat(a | s)``, the probability that a is the argmax of a sampled Q-function, from
-    independent normal draws ``Q~(s, a) ~ N(q_values, q_stds^2)`` per action, ties broken at random. Independent
-    marginals, not joint draws of w, as in both of the authors' code bases.
+    independent normal draws ``Q~(s, a) ~ N(q_values, q_stds^2)`` per action. Independent marginals, not joint draws
+    of w, as in both of the authors' code bases. A draw with tied maxima counts ``1 / #ties`` for each of them: the
+    expectation of the authors' random tie-break, without its variance or its random numbers.
 
     :param q_values: Means ``psi(s, a)^T w``, shape (N, |A|)
     :param q_stds: Spreads of the draws, shape (N, |A|)
@@ -38,10 +39,8 @@ def thompson_probabilities(q_values: th.Tensor, q_stds: th.Tensor, n_samples: in
     :return: Probabilities, shape (N, |A|)
     """
     draws = q_values + q_stds * th.randn(n_samples, *q_values.shape, dtype=q_values.dtype, device=q_values.device)
-    choices = random_argmax(draws)
-    # A comparison instead of F.one_hot, whose range check synchronises a GPU at every gradient step
-    actions = th.arange(q_values.shape[-1], device=q_values.device)
-    return (choices.unsqueeze(-1) == actions).to(q_values.dtype).mean(dim=0)
+    maxima = near_maxima(draws).to(q_values.dtype)
+    return (maxima / maxima.sum(dim=-1, keepdim=True)).mean(dim=0)
 
 
 def expected_sarsa_targets(

@@ -20,8 +20,20 @@ from stable_baselines3.common.torch_layers import (
 )
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
+from torch.nn import functional as F
 
 from sb3_bdqn import blr
+
+
+def near_maxima(values: th.Tensor) -> th.Tensor:
+    """
+    Where each row attains its maximum over the last dimension, up to a relative tolerance of 1e-6.
+
+    :param values: Values, shape (..., |A|)
+    :return: Boolean mask, shape (..., |A|), at least one True per row
+    """
+    best = values.amax(dim=-1, keepdim=True)
+    return values >= best - 1e-6 * (1.0 + best.abs())
 
 
 def random_argmax(values: th.Tensor) -> th.Tensor:
@@ -34,9 +46,7 @@ def random_argmax(values: th.Tensor) -> th.Tensor:
     :param values: Values, shape (..., |A|)
     :return: Indices, shape (...)
     """
-    best = values.amax(dim=-1, keepdim=True)
-    ties = values >= best - 1e-6 * (1.0 + best.abs())
-    return th.where(ties, th.rand_like(values, dtype=th.float32), -1.0).argmax(dim=-1)
+    return th.where(near_maxima(values), th.rand_like(values, dtype=th.float32), -1.0).argmax(dim=-1)
 
 
 class SUNetwork(BasePolicy):
@@ -50,6 +60,10 @@ class SUNetwork(BasePolicy):
       ``(s, a)`` keeps ``psi = 1`` and a large posterior variance of Q);
     - ``w`` (d,), initialised to zero as in the authors' code.
 
+    With ``normalize_reward_features``, each ``phi(s, a)`` is scaled to unit L2 norm, as in the authors' Atari code:
+    ``phi^T w`` is unchanged by ``phi -> c phi, w -> w / c``, so without an anchor the scale of phi drifts (seen on
+    MinAtar: ``|phi| ~ 1e3``, ``|w| ~ 1e-3``), taking psi and the BLR's ``Sigma`` with it.
+
     :param observation_space: Observation space
     :param action_space: Action space
     :param features_extractor: Features extractor
@@ -58,6 +72,7 @@ class SUNetwork(BasePolicy):
     :param phi_net_arch: Hidden layer sizes of the phi head
     :param reward_features_dim: d, the size of phi(s, a), psi(s, a) and w
     :param psi_init: Constant for the weights of the psi layer, or None for torch's default initialisation
+    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     """
@@ -74,6 +89,7 @@ class SUNetwork(BasePolicy):
         phi_net_arch: list[int],
         reward_features_dim: int,
         psi_init: float | None,
+        normalize_reward_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
     ) -> None:
@@ -88,6 +104,7 @@ class SUNetwork(BasePolicy):
         self.phi_net_arch = phi_net_arch
         self.reward_features_dim = reward_features_dim
         self.psi_init = psi_init
+        self.normalize_reward_features = normalize_reward_features
         self.activation_fn = activation_fn
         self.features_dim = features_dim
         self.n_actions = int(action_space.n)
@@ -117,7 +134,10 @@ class SUNetwork(BasePolicy):
         """
         hidden = self.torso(self.extract_features(obs, self.features_extractor))
         shape = (-1, self.n_actions, self.reward_features_dim)
-        return self.phi_net(hidden).view(shape), self.psi_net(hidden).view(shape)
+        phi = self.phi_net(hidden).view(shape)
+        if self.normalize_reward_features:
+            phi = F.normalize(phi, dim=-1)
+        return phi, self.psi_net(hidden).view(shape)
 
     def successor_features(self, obs: PyTorchObs) -> th.Tensor:
         """:return: psi(s, a) for every action, shape (N, |A|, d)"""
@@ -140,6 +160,7 @@ class SUNetwork(BasePolicy):
                 phi_net_arch=self.phi_net_arch,
                 reward_features_dim=self.reward_features_dim,
                 psi_init=self.psi_init,
+                normalize_reward_features=self.normalize_reward_features,
                 features_dim=self.features_dim,
                 activation_fn=self.activation_fn,
                 features_extractor=self.features_extractor,
@@ -290,6 +311,8 @@ class SUPolicy(BasePolicy):
         ``state -> ReLU(d) -> ReLU(d |A|)``)
     :param reward_features_dim: d (20 in the authors' Deep Sea settings)
     :param psi_init: Constant initial weight of the psi layer (1 in the authors' tabular code), None for torch's default
+    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm (the authors' Atari code; not their tabular
+        one, the default)
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -312,6 +335,7 @@ class SUPolicy(BasePolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = 1.0,
+        normalize_reward_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -338,6 +362,7 @@ class SUPolicy(BasePolicy):
             "phi_net_arch": self.phi_net_arch,
             "reward_features_dim": reward_features_dim,
             "psi_init": psi_init,
+            "normalize_reward_features": normalize_reward_features,
             "activation_fn": self.activation_fn,
             "normalize_images": normalize_images,
         }
@@ -411,6 +436,7 @@ class SUPolicy(BasePolicy):
                 phi_net_arch=self.net_args["phi_net_arch"],
                 reward_features_dim=self.net_args["reward_features_dim"],
                 psi_init=self.net_args["psi_init"],
+                normalize_reward_features=self.net_args["normalize_reward_features"],
                 activation_fn=self.net_args["activation_fn"],
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
                 optimizer_class=self.optimizer_class,
@@ -446,6 +472,7 @@ class CnnPolicy(SUPolicy):
     :param phi_net_arch: Hidden layer sizes of the phi head
     :param reward_features_dim: d
     :param psi_init: Constant initial weight of the psi layer, None for torch's default
+    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -463,6 +490,7 @@ class CnnPolicy(SUPolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = None,
+        normalize_reward_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -478,6 +506,7 @@ class CnnPolicy(SUPolicy):
             phi_net_arch,
             reward_features_dim,
             psi_init,
+            normalize_reward_features,
             activation_fn,
             features_extractor_class,
             features_extractor_kwargs,
@@ -498,6 +527,7 @@ class MultiInputPolicy(SUPolicy):
     :param phi_net_arch: Hidden layer sizes of the phi head
     :param reward_features_dim: d
     :param psi_init: Constant initial weight of the psi layer, None for torch's default
+    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -515,6 +545,7 @@ class MultiInputPolicy(SUPolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = None,
+        normalize_reward_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -530,6 +561,7 @@ class MultiInputPolicy(SUPolicy):
             phi_net_arch,
             reward_features_dim,
             psi_init,
+            normalize_reward_features,
             activation_fn,
             features_extractor_class,
             features_extractor_kwargs,

@@ -96,6 +96,27 @@ def test_q_net_surface():
     assert not any(key.startswith("q_net") for key in policy.state_dict())
 
 
+def test_normalized_reward_features(tmp_path):
+    """normalize_reward_features: unit-norm phi(s, a) wherever phi is used (BLR, losses), kept through save/load."""
+    kwargs = {**SMALL["policy_kwargs"], "normalize_reward_features": True}
+    model = small_model(seed=0, learning_starts=0, policy_kwargs=kwargs)
+    model.learn(120)
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(7)]))
+    with th.no_grad():
+        phi, _ = model.su_net.features(obs)
+        raw = model.su_net.phi_net(model.su_net.torso(model.su_net.extract_features(obs, model.su_net.features_extractor)))
+    norms = phi.norm(dim=-1)
+    assert th.allclose(norms[norms > 0], th.ones(()), atol=1e-6) and not th.allclose(raw.view_as(phi).norm(dim=-1), norms)
+    # the BLR saw unit-norm features: the trace of sum phi phi^T is the number of observations
+    posterior = model.policy.posterior
+    assert math.isclose(float(posterior.gram[0].trace()), int(posterior.counts[0]), rel_tol=1e-6)
+    model.save(tmp_path / "model.zip")
+    loaded = SU.load(tmp_path / "model.zip")
+    assert loaded.su_net.normalize_reward_features and loaded.su_net_target.normalize_reward_features
+    with th.no_grad():
+        assert th.equal(loaded.su_net.features(obs)[0], phi)
+
+
 @pytest.mark.parametrize("thompson_acting", [False, True])
 def test_posterior_matches_numpy_closed_form(thompson_acting):
     """
@@ -132,11 +153,12 @@ def test_posterior_matches_numpy_closed_form(thompson_acting):
 
 def test_thompson_probabilities_hand_computed():
     q_values = th.tensor([[1.0, 2.0, 0.0], [3.0, 3.0, -1.0]])
-    # no spread: the greedy action, exact ties split at random
-    th.manual_seed(0)
-    greedy = thompson_probabilities(q_values, th.zeros(2, 3), n_samples=4_000)
-    assert th.equal(greedy[0], th.tensor([0.0, 1.0, 0.0]))
-    assert greedy[1, 2] == 0 and abs(float(greedy[1, 0]) - 0.5) < 0.03
+    # no spread: the greedy action, exact ties split evenly (the expectation of a random tie-break), even with one draw
+    greedy = thompson_probabilities(q_values, th.zeros(2, 3), n_samples=1)
+    assert th.equal(greedy, th.tensor([[0.0, 1.0, 0.0], [0.5, 0.5, 0.0]]))
+    # ties within the relative tolerance of random_argmax count as ties, larger gaps do not
+    near = thompson_probabilities(th.tensor([[1.0, 1.0 + 1e-7, 1.0 - 1e-3]]), th.zeros(1, 3), n_samples=1)
+    assert th.equal(near, th.tensor([[0.5, 0.5, 0.0]]))
     # independent normals: P(N(0, 1) > N(0.5, 1)) = Phi(-0.5 / sqrt(2)) = 0.3618
     spread = thompson_probabilities(th.tensor([[0.0, 0.5]]), th.ones(1, 2), n_samples=40_000)
     expected = 0.5 * (1 + math.erf(-0.5 / math.sqrt(2) / math.sqrt(2)))

@@ -488,6 +488,7 @@ def test_sampler_gives_su_arguments():
         net = model.policy.su_net
         assert net.net_arch == SU_NET_ARCHS[raw["net_arch"]] and net.reward_features_dim == raw["reward_features_dim"]
         assert net.psi_init == SU_PSI_INITS[raw["psi_init"]]
+        assert net.normalize_reward_features == raw["normalize_reward_features"]
         assert model.resample_on_episode_end == (raw["resampling"] != "interval")
         assert model.sample_interval == (None if raw["resampling"] == "episode" else raw["sample_interval"])
         for name in (
@@ -555,7 +556,8 @@ def test_su_preset_builds_a_model(tmp_path, section):
     for name, value in preset.items():
         if name in ("gamma", "batch_size", "target_update_interval", "sample_interval", "resample_on_episode_end",
                     "prior_variance", "noise_variance", "covariance_scale", "n_policy_samples", "max_grad_norm",
-                    "policy_noise_scale", "optimize_memory_usage", "learning_starts", "gradient_steps"):  # fmt: skip
+                    "policy_noise_scale", "optimize_memory_usage", "learning_starts", "gradient_steps",
+                    "posterior_decay"):  # fmt: skip
             assert getattr(model, name) == value, name
     if "learning_rate" in preset:
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(preset["learning_rate"])
@@ -566,7 +568,7 @@ def test_su_preset_builds_a_model(tmp_path, section):
     if "policy_kwargs" in preset:
         policy_kwargs = eval(preset["policy_kwargs"], {"th": th, "sb3_bdqn": __import__("sb3_bdqn")})
         net = model.policy.su_net
-        for name in ("net_arch", "phi_net_arch", "reward_features_dim", "psi_init"):
+        for name in ("net_arch", "phi_net_arch", "reward_features_dim", "psi_init", "normalize_reward_features"):
             if name in policy_kwargs:
                 assert getattr(net, name) == policy_kwargs[name], name
     model.learn(8)  # acting, the posterior callback and (with learning_starts 0) training run
