@@ -3,7 +3,8 @@ Overhead of BDQN over SB3's DQN, measured side by side in one run.
 
 1. Wall-clock per env step of BDQN vs DQN (and DDQN, and SU) with the same torso, train_freq and gradient steps, in
    interleaved chunks of ``--chunk`` steps (the order alternates every round), on CartPole-v1 (MlpPolicy) and MinAtar
-   Breakout (MinAtar CNN). BDQN's times include its amortised posterior updates, SU's its per-step BLR update.
+   Breakout (MinAtar CNN), and with ``--envs PongNoFrameskip-v4`` on the Nature CNN over 4 stacked Atari frames.
+   BDQN's times include its amortised posterior updates, SU's its per-step BLR update.
 2. Posterior update time vs plain no-grad forward passes of the same torso over the same B replay transitions
    (Nature CNN on 84x84x4 frames, d = 512, |A| = 18).
 3. Peak memory of a posterior update beyond what the process held before it (resident set size sampled every
@@ -30,7 +31,9 @@ import numpy as np
 import torch as th
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.vec_env import DummyVecEnv, VecTransposeImage
+from stable_baselines3.common.env_util import make_atari_env
+from stable_baselines3.common.torch_layers import NatureCNN
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecTransposeImage
 
 from sb3_bdqn import BDQN, SU
 from sb3_bdqn.ddqn import DDQN
@@ -48,7 +51,13 @@ LABELS = {
 }
 
 
-def make_env(env_id: str) -> gym.Env:
+def make_env(env_id: str) -> gym.Env | VecEnv:
+    if "NoFrameskip" in env_id:
+        # SB3's Atari protocol (AtariWrapper, 84x84 grey frames) with 4 stacked frames, as the atari presets
+        import ale_py
+
+        gym.register_envs(ale_py)
+        return VecFrameStack(make_atari_env(env_id, n_envs=1, seed=0), n_stack=4)
     if env_id.startswith("MinAtar/"):
         from minatar.gym import register_envs
 
@@ -303,7 +312,12 @@ def main() -> None:
     parser.add_argument("--skip-memory", action="store_true")
     parser.add_argument("--memory-batch-sizes", nargs="+", type=int, default=[10_000, 100_000])
     parser.add_argument("--measure-memory", type=int, default=None, help=argparse.SUPPRESS)  # child process
-    parser.add_argument("--envs", nargs="+", default=["CartPole-v1", "MinAtar/Breakout-v1"])
+    parser.add_argument(
+        "--envs",
+        nargs="+",
+        choices=["CartPole-v1", "MinAtar/Breakout-v1", "PongNoFrameskip-v4"],
+        default=["CartPole-v1", "MinAtar/Breakout-v1"],
+    )
     parser.add_argument(
         "--models", nargs="+", choices=MODEL_NAMES, default=list(MODEL_NAMES), help="what to time (DQN always: the baseline)"
     )
@@ -319,6 +333,8 @@ def main() -> None:
         cases: dict[str, dict[str, Any]] = {
             "CartPole-v1": dict(net_arch=[64, 64]),
             "MinAtar/Breakout-v1": dict(features_extractor_class=MinAtarCNN, net_arch=[]),
+            # Nature CNN on 4 stacked 84x84 frames: where the torso, not the per-op overhead, dominates a step
+            "PongNoFrameskip-v4": dict(features_extractor_class=NatureCNN, net_arch=[]),
         }
         print(
             f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32, "
