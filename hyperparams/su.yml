@@ -71,10 +71,12 @@ CartPole-v1:
   # bdqn / zoo DQN preset.
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
-  # Torso: the bdqn preset's MLP 256-256; d = 64 as in the Atari code; phi = ReLU(Linear(256, d |A|)) as in the
-  # Atari code (phi_net_arch []); psi with torch's init (SU's constant 1 suits one-hot states, not 256 ReLU
-  # features: psi and its prior variance would start at ~the sum of the hidden units); Adam (both code bases).
-  policy_kwargs: "dict(net_arch=[256, 256], phi_net_arch=[], reward_features_dim=64, psi_init=None)"
+  # Torso: the bdqn preset's MLP 256-256; d = 64 as in the Atari code; phi = ReLU(Linear(256, d |A|)) L2-normalised
+  # per (s, a) as in the Atari code (phi_net_arch []; with a learned torso the scale of phi is otherwise free, see
+  # MinAtar below); psi with torch's init (SU's constant 1 suits one-hot states, not 256 ReLU features: psi and its
+  # prior variance would start at ~the sum of the hidden units); Adam (both code bases).
+  policy_kwargs: "dict(net_arch=[256, 256], phi_net_arch=[], reward_features_dim=64, psi_init=None,
+    normalize_reward_features=True)"
   # bdqn preset (Adam 1e-3, = the tabular rate).
   learning_rate: !!float 1e-3
   # bdqn preset.
@@ -90,8 +92,7 @@ CartPole-v1:
   # Tabular schedule: one draw per episode (episodes of up to 500 steps).
   sample_interval: null
   resample_on_episode_end: True
-  # Tabular variances and pi_hat spread (SU's defaults): the Atari beta^2 = 1e-6 assumes L2-normalised phi, which SU
-  # here lacks.
+  # Tabular variances and pi_hat spread (SU's defaults), not the Atari beta^2 = 1e-6 (tuned for 1e8 steps).
   prior_variance: 1.0
   noise_variance: 1.0
   policy_noise_scale: 0.01
@@ -104,8 +105,9 @@ Acrobot-v1:
   # bdqn / zoo DQN preset.
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
-  # As CartPole-v1 (bdqn torso, Atari-code d and phi head, torch's psi init).
-  policy_kwargs: "dict(net_arch=[256, 256], phi_net_arch=[], reward_features_dim=64, psi_init=None)"
+  # As CartPole-v1 (bdqn torso, Atari-code d and unit-norm phi head, torch's psi init).
+  policy_kwargs: "dict(net_arch=[256, 256], phi_net_arch=[], reward_features_dim=64, psi_init=None,
+    normalize_reward_features=True)"
   # bdqn preset (the zoo's DQN rate).
   learning_rate: !!float 6.3e-4
   # bdqn preset.
@@ -162,8 +164,7 @@ MinAtar/Breakout-v1: &minatar-su
   # Atari code: redraw every 250 steps, not at episode ends.
   sample_interval: 250
   resample_on_episode_end: False
-  # Tabular variances and pi_hat spread (SU's defaults): the Atari beta^2 = 1e-6 assumes L2-normalised phi, which SU
-  # here lacks.
+  # Tabular variances and pi_hat spread (SU's defaults), not the Atari beta^2 = 1e-6 (tuned for 1e8 steps).
   prior_variance: 1.0
   noise_variance: 1.0
   policy_noise_scale: 0.01
@@ -186,8 +187,9 @@ MinAtar/Seaquest-v1:
 
 # Atari: the paper's settings (Atari code). Not reproduced, because SU here lacks them: the SVD pseudo-inverse of the
 # precision (here float64 Cholesky); psi(s, a) = ReLU(u_a + u_shared) with a shared part (here one linear layer per
-# action, no ReLU); the extra N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals spread by the variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std);
-# a Huber reward loss (here MSE) and phi not detached in the psi target (here detached, as the tabular code).
+# action, no ReLU); the extra N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals spread by the
+# variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std); a Huber reward loss (here MSE) and phi
+# not detached in the psi target (here detached, as the tabular code).
 atari:
   # Standard SB3 Atari protocol, as the bdqn atari preset (noop reset, frame skip 4 with max-pool, 84x84 grey,
   # episodic life, fire reset, reward clipping) + 4 stacked frames; the Atari code also plays at frame skip 4.

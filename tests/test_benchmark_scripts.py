@@ -16,10 +16,10 @@ def scale_rows(*overrides: str) -> list[list[float]]:
 def test_su_feature_scale_reports_the_free_scales():
     rows = scale_rows()
     assert [row[0] for row in rows] == [400, 800, 1200] and all(len(row) == 8 for row in rows)
-    # the CartPole preset leaves phi unnormalised: its norm is whatever the network gives
-    assert any(abs(row[2] - 1.0) > 0.1 for row in rows)
-    normalized = scale_rows(
+    # the CartPole preset normalises phi (column |phi|); without it, its norm is whatever the network gives
+    assert all(abs(row[2] - 1.0) < 1e-3 for row in rows)
+    unnormalized = scale_rows(
         "policy_kwargs=dict(net_arch=[256, 256], phi_net_arch=[], reward_features_dim=64, psi_init=None, "
-        "normalize_reward_features=True)"
+        "normalize_reward_features=False)"
     )
-    assert all(abs(row[2] - 1.0) < 1e-3 for row in normalized)
+    assert any(abs(row[2] - 1.0) > 0.1 for row in unnormalized)
