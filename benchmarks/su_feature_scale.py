@@ -21,6 +21,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+import sb3_bdqn
 from sb3_bdqn import SU
 from sb3_bdqn.zoo import _experiment_manager_class, hyperparams_file, register_algos, register_envs
 
@@ -65,8 +66,7 @@ def main() -> None:
     th.set_num_threads(1)
     register_algos(strict=True)
     register_envs(args.env)
-    import sb3_bdqn  # the name the presets' expressions use
-
+    # the names the presets' expressions use
     overrides = {
         name: eval(value, {"th": th, "sb3_bdqn": sb3_bdqn}) for name, value in (o.split("=", 1) for o in args.overrides)
     }
