@@ -72,9 +72,10 @@ CartPole-v1:
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
   # Torso: the bdqn preset's MLP 256-256; d = 64 as in the Atari code; phi = ReLU(Linear(256, d |A|)) L2-normalised
-  # per (s, a) as in the Atari code (phi_net_arch []; with a learned torso the scale of phi is otherwise free, see
-  # MinAtar below); psi with torch's init (SU's constant 1 suits one-hot states, not 256 ReLU features: psi and its
-  # prior variance would start at ~the sum of the hidden units); Adam (both code bases).
+  # per (s, a) (phi_net_arch []; with a learned torso the scale of phi is otherwise free, see MinAtar below; the
+  # Atari code normalises phi(s, .) over all actions jointly); psi with torch's init (SU's constant 1 suits one-hot
+  # states, not 256 ReLU features: psi and its prior variance would start at ~the sum of the hidden units); Adam
+  # (both code bases).
   policy_kwargs: "dict(net_arch=[256, 256], phi_net_arch=[], reward_features_dim=64, psi_init=None,
     normalize_reward_features=True)"
   # bdqn preset (Adam 1e-3, = the tabular rate).
@@ -144,9 +145,10 @@ MinAtar/Breakout-v1: &minatar-su
   n_timesteps: !!float 1e5
   policy: 'CnnPolicy'
   # Torso: MinAtarCNN (16-filter 3x3 conv + FC 128, the bdqn/dqn MinAtar network); heads as the Atari code
-  # (phi = ReLU(Linear(torso, d |A|)) L2-normalised per (s, a), d = 64); psi with torch's init (SU's CnnPolicy
-  # default); Adam (both code bases; the bdqn preset uses MinAtar DQN's RMSProp). Without the normalisation the
-  # scale of phi drifts (|phi| ~ 1e3, |w| ~ 1e-3 on a tuning seed, docs/results.md) and SU barely learns Breakout.
+  # (phi = ReLU(Linear(torso, d |A|)), d = 64) but phi L2-normalised per (s, a), not over all actions jointly; psi
+  # with torch's init (SU's CnnPolicy default); Adam (both code bases; the bdqn preset uses MinAtar DQN's RMSProp).
+  # Without the normalisation the scale of phi drifts (|phi| ~ 1e3, |w| ~ 1e-3 on a tuning seed, docs/results.md)
+  # and SU barely learns Breakout.
   policy_kwargs: "dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[], phi_net_arch=[],
     reward_features_dim=64, psi_init=None, normalize_reward_features=True)"
   # The bdqn MinAtar rate (MinAtar DQN's 2.5e-4), between the tabular 1e-3 and the Atari 5e-5 (tuned for 1e8 steps).
@@ -186,10 +188,11 @@ MinAtar/Seaquest-v1:
   <<: *minatar-su
 
 # Atari: the paper's settings (Atari code). Not reproduced, because SU here lacks them: the SVD pseudo-inverse of the
-# precision (here float64 Cholesky); psi(s, a) = ReLU(u_a + u_shared) with a shared part (here one linear layer per
-# action, no ReLU); the extra N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals spread by the
-# variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std); a Huber reward loss (here MSE) and phi
-# not detached in the psi target (here detached, as the tabular code).
+# precision (here float64 Cholesky); phi(s, .) L2-normalised jointly over the actions (here per (s, a));
+# psi(s, a) = ReLU(u_a) + ReLU(u_shared) with a shared part (here one linear layer per action, no ReLU); the extra
+# N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals spread by the variance beta^2 psi^T P^-1 psi
+# (here by policy_noise_scale times the std); a Huber reward loss (here MSE) and phi not detached in the psi target
+# (here detached, as the tabular code).
 atari:
   # Standard SB3 Atari protocol, as the bdqn atari preset (noop reset, frame skip 4 with max-pool, 84x84 grey,
   # episodic life, fire reset, reward clipping) + 4 stacked frames; the Atari code also plays at frame skip 4.
@@ -199,8 +202,8 @@ atari:
   frame_stack: 4
   policy: 'CnnPolicy'
   # Atari code: Nature-DQN conv torso -> ReLU(1024) (NatureCNN with features_dim 1024); phi = ReLU(Linear(1024,
-  # 64 |A|)) (phi_net_arch []) L2-normalised per (s, a), d = 64; psi linear from the 1024 features with torch's
-  # init; Adam (SU's default).
+  # 64 |A|)) (phi_net_arch []), d = 64, L2-normalised per (s, a) (the code: over all actions jointly, see above);
+  # psi linear from the 1024 features with torch's init; Adam (SU's default).
   policy_kwargs: "dict(features_extractor_kwargs=dict(features_dim=1024), net_arch=[], phi_net_arch=[],
     reward_features_dim=64, psi_init=None, normalize_reward_features=True)"
   # The Atari code runs 1e8 agent steps; 1e7 = the zoo's Atari budget and the bdqn atari preset's (pass -n 100000000

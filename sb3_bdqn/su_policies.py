@@ -60,9 +60,11 @@ class SUNetwork(BasePolicy):
       ``(s, a)`` keeps ``psi = 1`` and a large posterior variance of Q);
     - ``w`` (d,), initialised to zero as in the authors' code.
 
-    With ``normalize_reward_features``, each ``phi(s, a)`` is scaled to unit L2 norm, as in the authors' Atari code:
-    ``phi^T w`` is unchanged by ``phi -> c phi, w -> w / c``, so without an anchor the scale of phi drifts (seen on
-    MinAtar: ``|phi| ~ 1e3``, ``|w| ~ 1e-3``), taking psi and the BLR's ``Sigma`` with it.
+    With ``normalize_reward_features``, each ``phi(s, a)`` is scaled to unit L2 norm: ``phi^T w`` is unchanged by
+    ``phi -> c phi, w -> w / c``, so without an anchor the scale of phi drifts (seen on MinAtar: ``|phi| ~ 1e3``,
+    ``|w| ~ 1e-3``), taking psi and the BLR's ``Sigma`` with it. The authors' Atari code anchors it too, but scales
+    the concatenation ``phi(s, .)`` over all actions to unit norm; per action, each observation adds exactly 1 to
+    the trace of the BLR's data term, whichever action it took.
 
     :param observation_space: Observation space
     :param action_space: Action space
@@ -311,8 +313,8 @@ class SUPolicy(BasePolicy):
         ``state -> ReLU(d) -> ReLU(d |A|)``)
     :param reward_features_dim: d (20 in the authors' Deep Sea settings)
     :param psi_init: Constant initial weight of the psi layer (1 in the authors' tabular code), None for torch's default
-    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm (the authors' Atari code; not their tabular
-        one, the default)
+    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm (the authors' Atari code normalises
+        phi(s, .) over all actions jointly; their tabular code not at all, the default)
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
