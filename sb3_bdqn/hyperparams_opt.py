@@ -138,6 +138,7 @@ def convert_su_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
         "reward_features_dim": params.pop("reward_features_dim"),
         "psi_init": SU_PSI_INITS[params.pop("psi_init")],
         "normalize_reward_features": params.pop("normalize_reward_features"),
+        "shared_successor_features": params.pop("shared_successor_features"),
     }
     resampling = params.pop("resampling")
     sample_interval = params.pop("sample_interval", None)
@@ -176,8 +177,10 @@ def sample_su_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     # d: 20 (tabular Deep Sea), 64 (Atari)
     trial.suggest_categorical("reward_features_dim", [16, 32, 64, 128])
     trial.suggest_categorical("psi_init", list(SU_PSI_INITS))
-    # unit-norm phi(s, a): the authors' Atari code (True), their tabular code (False)
+    # unit-norm phi(s, a): as the authors' Atari code (True; it normalises phi(s, .) jointly), their tabular code (False)
     trial.suggest_categorical("normalize_reward_features", [True, False])
+    # psi with a part shared by all actions: the authors' Atari head (True), their tabular head (False)
+    trial.suggest_categorical("shared_successor_features", [True, False])
     # 1 (tabular: no target network) ... 10k (Atari), in environment steps
     trial.suggest_int("target_update_interval", 1, 20_000, log=True)
     resampling = trial.suggest_categorical("resampling", list(SU_RESAMPLING))

@@ -57,7 +57,9 @@ class SUNetwork(BasePolicy):
       as in the authors' tabular code (``r(s, a) ~ phi(s, a)^T w``);
     - ``psi(s, a) = Linear(h(s))`` reshaped to (|A|, d), no bias: successor features; ``psi_init`` fills its
       weights with a constant (1 in the authors' tabular code, so that on one-hot states every unvisited
-      ``(s, a)`` keeps ``psi = 1`` and a large posterior variance of Q);
+      ``(s, a)`` keeps ``psi = 1`` and a large posterior variance of Q); with ``shared_successor_features``,
+      ``psi(s, a) = ReLU(u_a(h)) + ReLU(u_shared(h))`` from one biased linear layer of (|A| + 1) d outputs, the
+      authors' Atari head: a part common to all actions beside each action's own;
     - ``w`` (d,), initialised to zero as in the authors' code.
 
     With ``normalize_reward_features``, each ``phi(s, a)`` is scaled to unit L2 norm: ``phi^T w`` is unchanged by
@@ -75,6 +77,8 @@ class SUNetwork(BasePolicy):
     :param reward_features_dim: d, the size of phi(s, a), psi(s, a) and w
     :param psi_init: Constant for the weights of the psi layer, or None for torch's default initialisation
     :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
+    :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head) instead
+        of one linear map per action
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     """
@@ -92,6 +96,7 @@ class SUNetwork(BasePolicy):
         reward_features_dim: int,
         psi_init: float | None,
         normalize_reward_features: bool = False,
+        shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
     ) -> None:
@@ -107,6 +112,7 @@ class SUNetwork(BasePolicy):
         self.reward_features_dim = reward_features_dim
         self.psi_init = psi_init
         self.normalize_reward_features = normalize_reward_features
+        self.shared_successor_features = shared_successor_features
         self.activation_fn = activation_fn
         self.features_dim = features_dim
         self.n_actions = int(action_space.n)
@@ -124,7 +130,10 @@ class SUNetwork(BasePolicy):
             if isinstance(layer, nn.Linear):
                 nn.init.xavier_normal_(layer.weight)
                 layer.weight.data.abs_()
-        self.psi_net = nn.Linear(torso_dim, width, bias=False)
+        if shared_successor_features:
+            self.psi_net = nn.Linear(torso_dim, width + reward_features_dim)
+        else:
+            self.psi_net = nn.Linear(torso_dim, width, bias=False)
         if psi_init is not None:
             nn.init.constant_(self.psi_net.weight, psi_init)
         self.reward_weights = nn.Parameter(th.zeros(reward_features_dim))
@@ -139,13 +148,18 @@ class SUNetwork(BasePolicy):
         phi = self.phi_net(hidden).view(shape)
         if self.normalize_reward_features:
             phi = F.normalize(phi, dim=-1)
-        return phi, self.psi_net(hidden).view(shape)
+        return phi, self._successor_head(hidden)
 
     def successor_features(self, obs: PyTorchObs) -> th.Tensor:
         """:return: psi(s, a) for every action, shape (N, |A|, d)"""
-        return self.psi_net(self.torso(self.extract_features(obs, self.features_extractor))).view(
-            -1, self.n_actions, self.reward_features_dim
-        )
+        return self._successor_head(self.torso(self.extract_features(obs, self.features_extractor)))
+
+    def _successor_head(self, hidden: th.Tensor) -> th.Tensor:
+        """:return: psi(s, a) from the torso's output, shape (N, |A|, d)"""
+        if not self.shared_successor_features:
+            return self.psi_net(hidden).view(-1, self.n_actions, self.reward_features_dim)
+        parts = F.relu(self.psi_net(hidden)).view(-1, self.n_actions + 1, self.reward_features_dim)
+        return parts[:, :-1] + parts[:, -1:]
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """:return: ``Q(s, a) = psi(s, a)^T w``, shape (N, |A|)"""
@@ -163,6 +177,7 @@ class SUNetwork(BasePolicy):
                 reward_features_dim=self.reward_features_dim,
                 psi_init=self.psi_init,
                 normalize_reward_features=self.normalize_reward_features,
+                shared_successor_features=self.shared_successor_features,
                 features_dim=self.features_dim,
                 activation_fn=self.activation_fn,
                 features_extractor=self.features_extractor,
@@ -315,6 +330,8 @@ class SUPolicy(BasePolicy):
     :param psi_init: Constant initial weight of the psi layer (1 in the authors' tabular code), None for torch's default
     :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm (the authors' Atari code normalises
         phi(s, .) over all actions jointly; their tabular code not at all, the default)
+    :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` with a part shared by all actions,
+        the authors' Atari head (default: one linear map per action, their tabular head)
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -338,6 +355,7 @@ class SUPolicy(BasePolicy):
         reward_features_dim: int = 20,
         psi_init: float | None = 1.0,
         normalize_reward_features: bool = False,
+        shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -365,6 +383,7 @@ class SUPolicy(BasePolicy):
             "reward_features_dim": reward_features_dim,
             "psi_init": psi_init,
             "normalize_reward_features": normalize_reward_features,
+            "shared_successor_features": shared_successor_features,
             "activation_fn": self.activation_fn,
             "normalize_images": normalize_images,
         }
@@ -439,6 +458,7 @@ class SUPolicy(BasePolicy):
                 reward_features_dim=self.net_args["reward_features_dim"],
                 psi_init=self.net_args["psi_init"],
                 normalize_reward_features=self.net_args["normalize_reward_features"],
+                shared_successor_features=self.net_args["shared_successor_features"],
                 activation_fn=self.net_args["activation_fn"],
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
                 optimizer_class=self.optimizer_class,
@@ -475,6 +495,7 @@ class CnnPolicy(SUPolicy):
     :param reward_features_dim: d
     :param psi_init: Constant initial weight of the psi layer, None for torch's default
     :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
+    :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head)
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -493,6 +514,7 @@ class CnnPolicy(SUPolicy):
         reward_features_dim: int = 20,
         psi_init: float | None = None,
         normalize_reward_features: bool = False,
+        shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -509,6 +531,7 @@ class CnnPolicy(SUPolicy):
             reward_features_dim,
             psi_init,
             normalize_reward_features,
+            shared_successor_features,
             activation_fn,
             features_extractor_class,
             features_extractor_kwargs,
@@ -530,6 +553,7 @@ class MultiInputPolicy(SUPolicy):
     :param reward_features_dim: d
     :param psi_init: Constant initial weight of the psi layer, None for torch's default
     :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
+    :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head)
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
@@ -548,6 +572,7 @@ class MultiInputPolicy(SUPolicy):
         reward_features_dim: int = 20,
         psi_init: float | None = None,
         normalize_reward_features: bool = False,
+        shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -564,6 +589,7 @@ class MultiInputPolicy(SUPolicy):
             reward_features_dim,
             psi_init,
             normalize_reward_features,
+            shared_successor_features,
             activation_fn,
             features_extractor_class,
             features_extractor_kwargs,

@@ -117,6 +117,29 @@ def test_normalized_reward_features(tmp_path):
         assert th.equal(loaded.su_net.features(obs)[0], phi)
 
 
+def test_shared_successor_features(tmp_path):
+    """shared_successor_features: psi(s, a) = ReLU(u_a) + ReLU(u_shared) from one (|A| + 1) d layer, kept through save/load."""
+    kwargs = {**SMALL["policy_kwargs"], "shared_successor_features": True}
+    model = small_model(seed=0, learning_starts=0, policy_kwargs=kwargs)
+    model.learn(120)
+    su_net, d = model.su_net, 8
+    assert su_net.psi_net.out_features == 3 * d and su_net.psi_net.bias is not None
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(7)]))
+    with th.no_grad():
+        _, psi = su_net.features(obs)
+        parts = th.relu(su_net.psi_net(su_net.torso(su_net.extract_features(obs, su_net.features_extractor))))
+    for action in range(2):
+        assert th.allclose(psi[:, action], parts[:, action * d : (action + 1) * d] + parts[:, 2 * d :])
+    assert th.equal(su_net.successor_features(obs), psi) and th.equal(su_net(obs), psi @ su_net.reward_weights)
+    # the default head is untouched: one bias-free linear map per action
+    assert small_model().su_net.psi_net.out_features == 2 * d and small_model().su_net.psi_net.bias is None
+    model.save(tmp_path / "model.zip")
+    loaded = SU.load(tmp_path / "model.zip")
+    assert loaded.su_net.shared_successor_features and loaded.su_net_target.shared_successor_features
+    with th.no_grad():
+        assert th.equal(loaded.su_net.successor_features(obs), psi)
+
+
 @pytest.mark.parametrize("thompson_acting", [False, True])
 def test_posterior_matches_numpy_closed_form(thompson_acting):
     """

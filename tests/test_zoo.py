@@ -489,6 +489,7 @@ def test_sampler_gives_su_arguments():
         assert net.net_arch == SU_NET_ARCHS[raw["net_arch"]] and net.reward_features_dim == raw["reward_features_dim"]
         assert net.psi_init == SU_PSI_INITS[raw["psi_init"]]
         assert net.normalize_reward_features == raw["normalize_reward_features"]
+        assert net.shared_successor_features == raw["shared_successor_features"]
         assert model.resample_on_episode_end == (raw["resampling"] != "interval")
         assert model.sample_interval == (None if raw["resampling"] == "episode" else raw["sample_interval"])
         for name in (
@@ -568,7 +569,9 @@ def test_su_preset_builds_a_model(tmp_path, section):
     if "policy_kwargs" in preset:
         policy_kwargs = eval(preset["policy_kwargs"], {"th": th, "sb3_bdqn": __import__("sb3_bdqn")})
         net = model.policy.su_net
-        for name in ("net_arch", "phi_net_arch", "reward_features_dim", "psi_init", "normalize_reward_features"):
+        for name in (
+            "net_arch", "phi_net_arch", "reward_features_dim", "psi_init", "normalize_reward_features",
+            "shared_successor_features"):  # fmt: skip
             if name in policy_kwargs:
                 assert getattr(net, name) == policy_kwargs[name], name
     model.learn(8)  # acting, the posterior callback and (with learning_starts 0) training run
