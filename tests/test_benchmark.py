@@ -195,3 +195,17 @@ def test_iqm_intervals_are_reproducible() -> None:
     np.testing.assert_array_equal(np.random.get_state()[1], state[1])
     low, high = first["a"][1:]
     assert low < first["a"][0] < high
+
+
+def test_action_gaps_script_reads_a_sweep(tmp_path: Path) -> None:
+    """benchmarks/action_gaps.py (quoted in docs/results.md) loads every final model of a sweep and reports its gaps."""
+    out = tmp_path / "sweep"
+    args = ["--algos", "su", "dqn", "--envs", "DeepSea-v0@size=5", "--seeds", "0", "-n", "300", "--eval-freq", "100"]
+    assert benchmark.main([*args, "--eval-episodes", "2", "--out", str(out), "--bootstrap-reps", "100", *ZOO_OVERRIDES]) == 0
+    script = ROOT / "benchmarks" / "action_gaps.py"
+    command = [sys.executable, str(script), "--out", str(out), "--env", "DeepSea-v0@size=5", "--episodes", "2"]
+    lines = subprocess.run(command, check=True, capture_output=True, text=True, timeout=300).stdout.splitlines()
+    rows = {line.split()[0]: line for line in lines if line.startswith(("su ", "dqn "))}
+    assert set(rows) == {"su", "dqn"} and "std of Q" in rows["su"] and "std of Q" not in rows["dqn"]
+    # DeepSea returns lie in [-0.01, 1]: two episodes' mean is printed
+    assert -0.02 <= float(rows["dqn"].split("greedy return")[1].split()[0]) <= 1.0
