@@ -23,3 +23,20 @@ def test_su_feature_scale_reports_the_free_scales():
         "normalize_reward_features=False)"
     )
     assert any(abs(row[2] - 1.0) > 0.1 for row in unnormalized)
+
+
+def test_aggregate_iqm_normalises_per_env(tmp_path: Path):
+    """benchmarks/aggregate_iqm.py: per-env min-max normalisation, then the IQM over (seed, env) scores."""
+    script = SCRIPT.parent / "aggregate_iqm.py"
+    # env a spans 0..10, env b 100..200: "good" tops both on every seed, "mid" sits halfway on a and at b's bottom
+    finals = {("good", "a"): 10, ("mid", "a"): 5, ("bad", "a"): 0, ("good", "b"): 200, ("mid", "b"): 100, ("bad", "b"): 100}
+    lines = ["algo,env,seed,final_eval_mean"]
+    lines += [f"{algo},{env},{seed},{value}" for (algo, env), value in finals.items() for seed in range(3)]
+    (tmp_path / "results.csv").write_text("\n".join(lines) + "\n")
+    command = [sys.executable, str(script), "--out", str(tmp_path), "--envs", "a", "b", "--reps", "50"]
+    output = subprocess.run(command, check=True, capture_output=True, text=True, timeout=120).stdout
+    iqm = {line.split()[0]: float(line.split()[1]) for line in output.splitlines()[1:]}
+    # mid: scores 0.5 x 3 and 0 x 3; the IQM trims the lowest and highest 25% of the 6 (1.5 each): 0.25
+    assert iqm == {"bad": 0.0, "good": 1.0, "mid": 0.25}
+    missing = subprocess.run([*command[:-4], "a", "c"], capture_output=True, text=True, timeout=120)
+    assert missing.returncode != 0 and "missing" in missing.stderr

@@ -1,0 +1,49 @@
+"""
+IQM across environments of a benchmark sweep's final evaluations (``python -m sb3_bdqn.benchmark --out DIR``), as
+rliable aggregates Atari games: each environment's scores min-max normalised over all runs of that environment,
+then the IQM over every (seed, environment) score of an algorithm, with a 95% stratified-bootstrap CI.
+
+    python benchmarks/aggregate_iqm.py --out benchmarks/results/no_regression \
+        --envs MinAtar/Breakout-v1 MinAtar/SpaceInvaders-v1 MinAtar/Asterix-v1
+"""
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+from rliable import library as rly
+from rliable import metrics
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, required=True, help="the sweep's --out folder (its results.csv)")
+    parser.add_argument("--envs", nargs="+", required=True, help="env labels as in results.csv")
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    args = parser.parse_args()
+    with open(args.out / "results.csv") as file:
+        rows = [row for row in csv.DictReader(file) if row["env"] in args.envs]
+    final = {(row["algo"], row["env"], int(row["seed"])): float(row["final_eval_mean"]) for row in rows}
+    algos = sorted({algo for algo, _, _ in final})
+    seeds = sorted({seed for _, _, seed in final})
+    missing = [(a, e, s) for a in algos for e in args.envs for s in seeds if (a, e, s) not in final]
+    if missing:
+        raise SystemExit(f"--envs: runs missing from {args.out / 'results.csv'}: {missing}")
+    low = {env: min(v for (_, e, _), v in final.items() if e == env) for env in args.envs}
+    high = {env: max(v for (_, e, _), v in final.items() if e == env) for env in args.envs}
+    scores = {
+        algo: np.array([[(final[algo, env, seed] - low[env]) / (high[env] - low[env]) for env in args.envs] for seed in seeds])
+        for algo in algos
+    }
+    points, intervals = rly.get_interval_estimates(
+        scores, lambda matrix: np.array([metrics.aggregate_iqm(matrix)]), reps=args.reps,
+        random_state=np.random.RandomState(0),
+    )  # fmt: skip
+    print(f"IQM of min-max normalised final evaluations over {len(seeds)} seeds x {len(args.envs)} envs, 95% CI:")
+    for algo in algos:
+        print(f"  {algo:6s} {points[algo][0]:.3f} [{intervals[algo][0, 0]:.3f}, {intervals[algo][1, 0]:.3f}]")
+
+
+if __name__ == "__main__":
+    main()
