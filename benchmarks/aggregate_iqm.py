@@ -12,8 +12,8 @@ import csv
 from pathlib import Path
 
 import numpy as np
-from rliable import library as rly
-from rliable import metrics
+
+from sb3_bdqn.benchmark import iqm_with_ci
 
 
 def main() -> None:
@@ -36,13 +36,10 @@ def main() -> None:
         algo: np.array([[(final[algo, env, seed] - low[env]) / (high[env] - low[env]) for env in args.envs] for seed in seeds])
         for algo in algos
     }
-    points, intervals = rly.get_interval_estimates(
-        scores, lambda matrix: np.array([metrics.aggregate_iqm(matrix)]), reps=args.reps,
-        random_state=np.random.RandomState(0),
-    )  # fmt: skip
+    estimates = iqm_with_ci(scores, args.reps)  # the harness's own (seeded, so reruns print the same CIs)
     print(f"IQM of min-max normalised final evaluations over {len(seeds)} seeds x {len(args.envs)} envs, 95% CI:")
-    for algo in algos:
-        print(f"  {algo:6s} {points[algo][0]:.3f} [{intervals[algo][0, 0]:.3f}, {intervals[algo][1, 0]:.3f}]")
+    for algo, (iqm, low_ci, high_ci) in estimates.items():
+        print(f"  {algo:6s} {iqm:.3f} [{low_ci:.3f}, {high_ci:.3f}]")
 
 
 if __name__ == "__main__":

@@ -132,7 +132,8 @@ def test_shared_successor_features(tmp_path):
         assert th.allclose(psi[:, action], parts[:, action * d : (action + 1) * d] + parts[:, 2 * d :])
     assert th.equal(su_net.successor_features(obs), psi) and th.equal(su_net(obs), psi @ su_net.reward_weights)
     # the default head is untouched: one bias-free linear map per action
-    assert small_model().su_net.psi_net.out_features == 2 * d and small_model().su_net.psi_net.bias is None
+    default_head = small_model().su_net.psi_net
+    assert default_head.out_features == 2 * d and default_head.bias is None
     model.save(tmp_path / "model.zip")
     loaded = SU.load(tmp_path / "model.zip")
     assert loaded.su_net.shared_successor_features and loaded.su_net_target.shared_successor_features
