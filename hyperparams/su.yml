@@ -188,10 +188,9 @@ MinAtar/Seaquest-v1:
   <<: *minatar-su
 
 # Atari: the paper's settings (Atari code). Not reproduced, because SU here lacks them: the SVD pseudo-inverse of the
-# precision (here float64 Cholesky); phi(s, .) L2-normalised jointly over the actions (here per (s, a)); the extra
-# N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals spread by the variance beta^2 psi^T P^-1 psi
-# (here by policy_noise_scale times the std); a Huber reward loss (here MSE) and phi not detached in the psi target
-# (here detached, as the tabular code).
+# precision (here float64 Cholesky); the extra N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals
+# spread by the variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std); a Huber reward loss (here
+# MSE) and phi not detached in the psi target (here detached, as the tabular code).
 atari:
   # Standard SB3 Atari protocol, as the bdqn atari preset (noop reset, frame skip 4 with max-pool, 84x84 grey,
   # episodic life, fire reset, reward clipping) + 4 stacked frames; the Atari code also plays at frame skip 4.
@@ -201,11 +200,12 @@ atari:
   frame_stack: 4
   policy: 'CnnPolicy'
   # Atari code: Nature-DQN conv torso -> ReLU(1024) (NatureCNN with features_dim 1024); phi = ReLU(Linear(1024,
-  # 64 |A|)) (phi_net_arch []), d = 64, L2-normalised per (s, a) (the code: over all actions jointly, see above);
+  # 64 |A|)) (phi_net_arch []), d = 64, phi(s, .) L2-normalised jointly over all actions (normalize_reward_features
+  # 'joint', as the code; the MinAtar and control presets normalise each phi(s, a));
   # psi(s, a) = ReLU(u_a) + ReLU(u_shared) from one biased Linear(1024, 64 (|A| + 1)) (shared_successor_features)
   # with torch's init; Adam (SU's default).
   policy_kwargs: "dict(features_extractor_kwargs=dict(features_dim=1024), net_arch=[], phi_net_arch=[],
-    reward_features_dim=64, psi_init=None, normalize_reward_features=True, shared_successor_features=True)"
+    reward_features_dim=64, psi_init=None, normalize_reward_features='joint', shared_successor_features=True)"
   # The Atari code runs 1e8 agent steps; 1e7 = the zoo's Atari budget and the bdqn atari preset's (pass -n 100000000
   # for the paper's).
   n_timesteps: !!float 1e7

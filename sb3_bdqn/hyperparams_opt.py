@@ -109,6 +109,10 @@ SU_NET_ARCHS: dict[str, list[int]] = {
 #: ``"default"`` = torch's initialisation (SU's ``CnnPolicy`` default).
 SU_PSI_INITS: dict[str, float | None] = {"default": None, "one": 1.0}
 
+#: SU's ``normalize_reward_features``: none (the authors' tabular code), each phi(s, a) to unit norm (SU's presets
+#: with a learned torso), or phi(s, .) over all actions jointly (the authors' Atari code).
+SU_REWARD_FEATURE_NORMS: dict[str, bool | str] = {"none": False, "per_action": True, "joint": "joint"}
+
 #: When SU redraws an environment's Thompson noise: at its episode end (the authors' tabular code), every
 #: ``sample_interval`` steps (their Atari code), or both.
 SU_RESAMPLING: tuple[str, ...] = ("episode", "interval", "both")
@@ -137,7 +141,7 @@ def convert_su_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
         "net_arch": SU_NET_ARCHS[params.pop("net_arch")],
         "reward_features_dim": params.pop("reward_features_dim"),
         "psi_init": SU_PSI_INITS[params.pop("psi_init")],
-        "normalize_reward_features": params.pop("normalize_reward_features"),
+        "normalize_reward_features": SU_REWARD_FEATURE_NORMS[params.pop("normalize_reward_features")],
         "shared_successor_features": params.pop("shared_successor_features"),
     }
     resampling = params.pop("resampling")
@@ -177,8 +181,7 @@ def sample_su_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     # d: 20 (tabular Deep Sea), 64 (Atari)
     trial.suggest_categorical("reward_features_dim", [16, 32, 64, 128])
     trial.suggest_categorical("psi_init", list(SU_PSI_INITS))
-    # unit-norm phi(s, a): as the authors' Atari code (True; it normalises phi(s, .) jointly), their tabular code (False)
-    trial.suggest_categorical("normalize_reward_features", [True, False])
+    trial.suggest_categorical("normalize_reward_features", list(SU_REWARD_FEATURE_NORMS))
     # psi with a part shared by all actions: the authors' Atari head (True), their tabular head (False)
     trial.suggest_categorical("shared_successor_features", [True, False])
     # 1 (tabular: no target network) ... 10k (Atari), in environment steps

@@ -62,11 +62,11 @@ class SUNetwork(BasePolicy):
       authors' Atari head: a part common to all actions beside each action's own;
     - ``w`` (d,), initialised to zero as in the authors' code.
 
-    With ``normalize_reward_features``, each ``phi(s, a)`` is scaled to unit L2 norm: ``phi^T w`` is unchanged by
-    ``phi -> c phi, w -> w / c``, so without an anchor the scale of phi drifts (seen on MinAtar: ``|phi| ~ 1e3``,
-    ``|w| ~ 1e-3``), taking psi and the BLR's ``Sigma`` with it. The authors' Atari code anchors it too, but scales
-    the concatenation ``phi(s, .)`` over all actions to unit norm; per action, each observation adds exactly 1 to
-    the trace of the BLR's data term, whichever action it took.
+    ``normalize_reward_features`` anchors the scale of phi: ``phi^T w`` is unchanged by ``phi -> c phi, w -> w / c``,
+    so without an anchor it drifts (seen on MinAtar: ``|phi| ~ 1e3``, ``|w| ~ 1e-3``), taking psi and the BLR's
+    ``Sigma`` with it. ``True`` scales each ``phi(s, a)`` to unit L2 norm, so each observation adds exactly 1 to the
+    trace of the BLR's data term, whichever action it took; ``"joint"`` scales the concatenation ``phi(s, .)`` over
+    all actions to unit norm, as the authors' Atari code does (each ``phi(s, a)`` then has norm ~ ``1 / sqrt(|A|)``).
 
     :param observation_space: Observation space
     :param action_space: Action space
@@ -76,7 +76,8 @@ class SUNetwork(BasePolicy):
     :param phi_net_arch: Hidden layer sizes of the phi head
     :param reward_features_dim: d, the size of phi(s, a), psi(s, a) and w
     :param psi_init: Constant for the weights of the psi layer, or None for torch's default initialisation
-    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
+    :param normalize_reward_features: ``False``: phi as the head outputs it; ``True``: each phi(s, a) scaled to unit
+        L2 norm; ``"joint"``: phi(s, .) over all actions scaled to unit L2 norm
     :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head) instead
         of one linear map per action
     :param activation_fn: Activation function
@@ -95,7 +96,7 @@ class SUNetwork(BasePolicy):
         phi_net_arch: list[int],
         reward_features_dim: int,
         psi_init: float | None,
-        normalize_reward_features: bool = False,
+        normalize_reward_features: bool | str = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
@@ -107,6 +108,8 @@ class SUNetwork(BasePolicy):
             raise ValueError(
                 f"SU needs positive layer sizes: got reward_features_dim={reward_features_dim} and phi_net_arch={phi_net_arch}"
             )
+        if not (isinstance(normalize_reward_features, bool) or normalize_reward_features == "joint"):
+            raise ValueError(f"normalize_reward_features must be False, True or 'joint', got {normalize_reward_features!r}")
         self.net_arch = net_arch
         self.phi_net_arch = phi_net_arch
         self.reward_features_dim = reward_features_dim
@@ -145,8 +148,11 @@ class SUNetwork(BasePolicy):
         """
         hidden = self.torso(self.extract_features(obs, self.features_extractor))
         shape = (-1, self.n_actions, self.reward_features_dim)
-        phi = self.phi_net(hidden).view(shape)
-        if self.normalize_reward_features:
+        phi = self.phi_net(hidden)
+        if self.normalize_reward_features == "joint":
+            phi = F.normalize(phi, dim=-1)
+        phi = phi.view(shape)
+        if self.normalize_reward_features is True:
             phi = F.normalize(phi, dim=-1)
         return phi, self._successor_head(hidden)
 
@@ -328,8 +334,9 @@ class SUPolicy(BasePolicy):
         ``state -> ReLU(d) -> ReLU(d |A|)``)
     :param reward_features_dim: d (20 in the authors' Deep Sea settings)
     :param psi_init: Constant initial weight of the psi layer (1 in the authors' tabular code), None for torch's default
-    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm (the authors' Atari code normalises
-        phi(s, .) over all actions jointly; their tabular code not at all, the default)
+    :param normalize_reward_features: ``True``: scale each phi(s, a) to unit L2 norm; ``"joint"``: scale phi(s, .)
+        over all actions to unit L2 norm, as the authors' Atari code; ``False``: no scaling, as their tabular code
+        (the default)
     :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` with a part shared by all actions,
         the authors' Atari head (default: one linear map per action, their tabular head)
     :param activation_fn: Activation function
@@ -354,7 +361,7 @@ class SUPolicy(BasePolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = 1.0,
-        normalize_reward_features: bool = False,
+        normalize_reward_features: bool | str = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
@@ -494,7 +501,8 @@ class CnnPolicy(SUPolicy):
     :param phi_net_arch: Hidden layer sizes of the phi head
     :param reward_features_dim: d
     :param psi_init: Constant initial weight of the psi layer, None for torch's default
-    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
+    :param normalize_reward_features: ``True``: each phi(s, a) to unit L2 norm; ``"joint"``: phi(s, .) over all
+        actions; ``False``: none
     :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head)
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
@@ -513,7 +521,7 @@ class CnnPolicy(SUPolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = None,
-        normalize_reward_features: bool = False,
+        normalize_reward_features: bool | str = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
@@ -552,7 +560,8 @@ class MultiInputPolicy(SUPolicy):
     :param phi_net_arch: Hidden layer sizes of the phi head
     :param reward_features_dim: d
     :param psi_init: Constant initial weight of the psi layer, None for torch's default
-    :param normalize_reward_features: Scale each phi(s, a) to unit L2 norm
+    :param normalize_reward_features: ``True``: each phi(s, a) to unit L2 norm; ``"joint"``: phi(s, .) over all
+        actions; ``False``: none
     :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head)
     :param activation_fn: Activation function
     :param features_extractor_class: Features extractor to use.
@@ -571,7 +580,7 @@ class MultiInputPolicy(SUPolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = None,
-        normalize_reward_features: bool = False,
+        normalize_reward_features: bool | str = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,

@@ -96,23 +96,40 @@ def test_q_net_surface():
     assert not any(key.startswith("q_net") for key in policy.state_dict())
 
 
-def test_normalized_reward_features(tmp_path):
-    """normalize_reward_features: unit-norm phi(s, a) wherever phi is used (BLR, losses), kept through save/load."""
-    kwargs = {**SMALL["policy_kwargs"], "normalize_reward_features": True}
+@pytest.mark.parametrize("mode", [True, "joint"])
+def test_normalized_reward_features(tmp_path, mode):
+    """
+    normalize_reward_features: unit-norm phi(s, a) (True) or phi(s, .) over the actions ("joint") wherever phi is used
+    (BLR, losses), kept through save/load.
+    """
+    kwargs = {**SMALL["policy_kwargs"], "normalize_reward_features": mode}
     model = small_model(seed=0, learning_starts=0, policy_kwargs=kwargs)
-    model.learn(120)
+    observed: list[th.Tensor] = []
+
+    class RecordPhi(BaseCallback):
+        def _on_step(self) -> bool:
+            observed.append(self.model._acting_reward_features.clone())
+            return True
+
+    model.learn(120, callback=RecordPhi())
     obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(7)]))
     with th.no_grad():
         phi, _ = model.su_net.features(obs)
         raw = model.su_net.phi_net(model.su_net.torso(model.su_net.extract_features(obs, model.su_net.features_extractor)))
-    norms = phi.norm(dim=-1)
-    assert th.allclose(norms[norms > 0], th.ones(()), atol=1e-6) and not th.allclose(raw.view_as(phi).norm(dim=-1), norms)
-    # the BLR saw unit-norm features: the trace of sum phi phi^T is the number of observations
+    per_action, joint = phi.norm(dim=-1), phi.flatten(1).norm(dim=-1)
+    normalised, other = (per_action, joint) if mode is True else (joint, per_action)
+    assert th.allclose(normalised[normalised > 0], th.ones(()), atol=1e-6)
+    assert not th.allclose(other, th.ones(()), atol=1e-3)
+    assert not th.allclose(raw.view_as(phi).norm(dim=-1), per_action)
+    # The BLR saw these features: the trace of sum phi phi^T is the sum of their squared norms (per action: 1 each)
     posterior = model.policy.posterior
-    assert math.isclose(float(posterior.gram[0].trace()), int(posterior.counts[0]), rel_tol=1e-6)
+    squared_norms = float(sum((phi_a.double() ** 2).sum() for phi_a in observed))
+    assert math.isclose(float(posterior.gram[0].trace()), squared_norms, rel_tol=1e-9)
+    if mode is True:
+        assert math.isclose(squared_norms, int(posterior.counts[0]), rel_tol=1e-6)
     model.save(tmp_path / "model.zip")
     loaded = SU.load(tmp_path / "model.zip")
-    assert loaded.su_net.normalize_reward_features and loaded.su_net_target.normalize_reward_features
+    assert loaded.su_net.normalize_reward_features == mode == loaded.su_net_target.normalize_reward_features
     with th.no_grad():
         assert th.equal(loaded.su_net.features(obs)[0], phi)
 
@@ -468,6 +485,8 @@ def test_cnn_and_dict_observations():
         (dict(gamma=1.5), "gamma"),
         (dict(policy_kwargs=dict(reward_features_dim=0)), "reward_features_dim"),
         (dict(policy_kwargs=dict(net_arch=[16, 0])), "net_arch"),
+        (dict(policy_kwargs=dict(normalize_reward_features="per_state")), "normalize_reward_features"),
+        (dict(policy_kwargs=dict(normalize_reward_features=1)), "normalize_reward_features"),
     ],
 )
 def test_bad_input(kwargs, match):

@@ -471,7 +471,13 @@ def test_sampler_gives_su_arguments():
     import gymnasium as gym
 
     from sb3_bdqn import SU
-    from sb3_bdqn.hyperparams_opt import SU_NET_ARCHS, SU_PSI_INITS, convert_su_params, sample_su_params
+    from sb3_bdqn.hyperparams_opt import (
+        SU_NET_ARCHS,
+        SU_PSI_INITS,
+        SU_REWARD_FEATURE_NORMS,
+        convert_su_params,
+        sample_su_params,
+    )
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     seen = set()
@@ -488,7 +494,7 @@ def test_sampler_gives_su_arguments():
         net = model.policy.su_net
         assert net.net_arch == SU_NET_ARCHS[raw["net_arch"]] and net.reward_features_dim == raw["reward_features_dim"]
         assert net.psi_init == SU_PSI_INITS[raw["psi_init"]]
-        assert net.normalize_reward_features == raw["normalize_reward_features"]
+        assert net.normalize_reward_features == SU_REWARD_FEATURE_NORMS[raw["normalize_reward_features"]]
         assert net.shared_successor_features == raw["shared_successor_features"]
         assert model.resample_on_episode_end == (raw["resampling"] != "interval")
         assert model.sample_interval == (None if raw["resampling"] == "episode" else raw["sample_interval"])
