@@ -189,8 +189,7 @@ MinAtar/Seaquest-v1:
 
 # Atari: the paper's settings (Atari code). Not reproduced, because SU here lacks them: the SVD pseudo-inverse of the
 # precision (here float64 Cholesky); the extra N(0, beta^2) noise on Q~ at every step (here none); pi_hat's normals
-# spread by the variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std); a Huber reward loss (here
-# MSE) and phi not detached in the psi target (here detached, as the tabular code).
+# spread by the variance beta^2 psi^T P^-1 psi (here by policy_noise_scale times the std).
 atari:
   # Standard SB3 Atari protocol, as the bdqn atari preset (noop reset, frame skip 4 with max-pool, 84x84 grey,
   # episodic life, fire reset, reward clipping) + 4 stacked frames; the Atari code also plays at frame skip 4.
@@ -226,6 +225,9 @@ atari:
   # Atari code: train every 4 steps (one Adam step on L_r + L_psi + L_Q).
   train_freq: 4
   gradient_steps: 1
+  # Atari code (losses_functional.sfq_loss): Huber reward loss; phi(s, a) enters the psi target with its gradient.
+  reward_loss: huber
+  detach_reward_features: False
   # Atari code: target network synced every 1e4 steps; tau 1 = hard copy.
   target_update_interval: 10000
   tau: 1.0

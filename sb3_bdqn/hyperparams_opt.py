@@ -151,7 +151,7 @@ def convert_su_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     hyperparams["max_grad_norm"] = SU_MAX_GRAD_NORMS[params.pop("max_grad_norm")]
     # Everything else is an SU argument under its own name
     # (learning_rate, target_update_interval, n_policy_samples, prior_variance, noise_variance, policy_noise_scale,
-    # posterior_decay)
+    # posterior_decay, reward_loss, detach_reward_features)
     hyperparams.update(params)
     return hyperparams
 
@@ -200,6 +200,9 @@ def sample_su_params(trial: optuna.Trial, n_actions: int, n_envs: int, additiona
     trial.suggest_float("policy_noise_scale", 1e-4, 1.0, log=True)
     # BLR forgetting per observation: none (tabular code), 1e-5 (Atari code), up to a window of ~1,000 observations
     trial.suggest_categorical("posterior_decay", [0.0, 1e-5, 1e-4, 1e-3])
+    # the tabular code's reward MSE and detached phi in the psi target, or the Atari code's Huber and phi trained by it
+    trial.suggest_categorical("reward_loss", ["mse", "huber"])
+    trial.suggest_categorical("detach_reward_features", [True, False])
 
     trial.set_user_attr("gamma", 1 - one_minus_gamma)
     trial.set_user_attr("batch_size", 2**batch_size_pow)

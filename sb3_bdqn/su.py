@@ -14,7 +14,14 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule, TrainFreq, TrainFrequencyUnit
+from stable_baselines3.common.type_aliases import (
+    GymEnv,
+    MaybeCallback,
+    ReplayBufferSamples,
+    Schedule,
+    TrainFreq,
+    TrainFrequencyUnit,
+)
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from torch.nn import functional as F
 
@@ -85,7 +92,8 @@ class SU(OffPolicyAlgorithm):
     as computed when acting) gives ``Sigma``; as in both of the authors' code bases, the mean of the draws is the
     SGD-trained w and the BLR supplies ``Sigma`` only: ``w~_i = w + eps_i``, ``eps_i ~ N(0, Sigma)``, one draw per
     environment, redrawn when its episode ends (and/or every ``sample_interval`` steps). Losses, one optimizer step
-    on their sum: ``MSE(phi^T w, r)``; ``Huber(psi(s, a), phi(s, a) + gamma (1 - d) sum_a' pi_hat(a'|s') psi_tgt(s', a'))``;
+    on their sum: ``MSE(phi^T w, r)`` (or Huber: ``reward_loss``);
+    ``Huber(psi(s, a), phi(s, a) + gamma (1 - d) sum_a' pi_hat(a'|s') psi_tgt(s', a'))``;
     ``Huber(psi^T w, r + gamma (1 - d) (sum_a' pi_hat psi_tgt)^T w_tgt)``, where ``pi_hat(a'|s')`` is the probability that
     a' is greedy under a draw of Q, estimated as in both of the authors' code bases from ``n_policy_samples`` draws of
     independent normals per action, ``N(psi^T w, policy_noise_scale^2 psi^T Sigma psi)`` (so psi follows the
@@ -133,6 +141,10 @@ class SU(OffPolicyAlgorithm):
     :param posterior_decay: forgetting of the BLR statistics: before each observation, the earlier ones are weighted by
         ``1 - posterior_decay`` (0, the default: none, as the authors' tabular code; 1e-5 per sample in their Atari
         code), so ``Sigma`` reflects about the last ``1 / posterior_decay`` observations instead of shrinking for ever
+    :param reward_loss: loss of the reward regression ``phi^T w ~ r``: ``"mse"`` (the authors' tabular code) or
+        ``"huber"`` (their Atari code)
+    :param detach_reward_features: phi(s, a) enters the successor-feature target detached (True, the authors' tabular
+        code), or with its gradient, so that the successor-feature loss trains phi too (False, their Atari code)
     :param max_grad_norm: The maximum value for the gradient clipping (None, the default: no clipping, as in the
         authors' tabular code; 10 in their Atari code)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
@@ -185,6 +197,8 @@ class SU(OffPolicyAlgorithm):
         n_policy_samples: int = 20,
         policy_noise_scale: float = 0.01,
         posterior_decay: float = 0.0,
+        reward_loss: str = "mse",
+        detach_reward_features: bool = True,
         max_grad_norm: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -217,6 +231,10 @@ class SU(OffPolicyAlgorithm):
                 raise ValueError(f"{scale_name} must be a finite float >= 0, got {scale!r}")
         if not (0.0 <= gamma <= 1.0):
             raise ValueError(f"gamma must lie in [0, 1], got {gamma!r}")
+        if reward_loss not in ("mse", "huber"):
+            raise ValueError(f"reward_loss must be 'mse' or 'huber', got {reward_loss!r}")
+        if not isinstance(detach_reward_features, bool):
+            raise ValueError(f"detach_reward_features must be True or False, got {detach_reward_features!r}")
         if isinstance(posterior_decay, bool) or not (
             isinstance(posterior_decay, int | float) and 0.0 <= posterior_decay < 1.0
         ):
@@ -257,6 +275,8 @@ class SU(OffPolicyAlgorithm):
         self.n_policy_samples = n_policy_samples
         self.policy_noise_scale = policy_noise_scale
         self.posterior_decay = posterior_decay
+        self.reward_loss = reward_loss
+        self.detach_reward_features = detach_reward_features
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs:
         self._n_calls = 0
@@ -379,32 +399,13 @@ class SU(OffPolicyAlgorithm):
         """
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
-        posterior = self.policy.posterior
         # Loss terms and pi_hat entropy per gradient step, kept as tensors (one synchronisation at the end)
         diagnostics: list[th.Tensor] = []
         # As BDQN: the optimizer moments of rarely-active units decay into slow float32 denormals on CPU.
         with flushed_denormals(self.device):
             for _ in range(gradient_steps):
                 data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-                rows = th.arange(batch_size, device=self.device)
-                actions = data.actions.long().reshape(-1)
-                phi, psi = self.su_net.features(data.observations)
-                phi_taken, psi_taken = phi[rows, actions], psi[rows, actions]
-                weights = self.su_net.reward_weights
-                with th.no_grad():
-                    next_psi = self.su_net_target.successor_features(data.next_observations)
-                    target_weights = self.su_net_target.reward_weights
-                    next_q = next_psi @ target_weights
-                    next_stds = self.policy_noise_scale * posterior.q_std(next_psi).to(next_q.dtype)
-                    probabilities = thompson_probabilities(next_q, next_stds, self.n_policy_samples)
-                    # phi enters the successor-feature target detached, as in the authors' tabular code.
-                    successor_targets, q_targets = expected_sarsa_targets(
-                        phi_taken.detach(), data.rewards, next_psi, probabilities, target_weights, data.dones, self.gamma
-                    )
-                    entropy = -(probabilities * probabilities.clamp_min(1e-12).log()).sum(dim=1).mean()
-                reward_loss = F.mse_loss(phi_taken @ weights, data.rewards.reshape(-1))
-                successor_loss = F.smooth_l1_loss(psi_taken, successor_targets)
-                q_loss = F.smooth_l1_loss((psi_taken @ weights).unsqueeze(-1), q_targets)
+                reward_loss, successor_loss, q_loss, entropy = self.losses(data)
                 loss = reward_loss + successor_loss + q_loss
                 diagnostics.append(th.stack([reward_loss.detach(), successor_loss.detach(), q_loss.detach(), entropy]))
 
@@ -422,6 +423,41 @@ class SU(OffPolicyAlgorithm):
         self.logger.record("train/q_loss", q_loss_mean)
         self.logger.record("train/loss", reward_loss_mean + successor_loss_mean + q_loss_mean)
         self.logger.record("train/policy_entropy", entropy_mean)
+
+    def losses(self, data: ReplayBufferSamples) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        """
+        SU's three losses on one minibatch, and the mean entropy of ``pi_hat`` at s' (a diagnostic).
+
+        :param data: Replay samples
+        :return: ``(reward_loss, successor_loss, q_loss, policy_entropy)``
+        """
+        rows = th.arange(data.actions.shape[0], device=self.device)
+        actions = data.actions.long().reshape(-1)
+        phi, psi = self.su_net.features(data.observations)
+        phi_taken, psi_taken = phi[rows, actions], psi[rows, actions]
+        weights = self.su_net.reward_weights
+        with th.no_grad():
+            next_psi = self.su_net_target.successor_features(data.next_observations)
+            target_weights = self.su_net_target.reward_weights
+            next_q = next_psi @ target_weights
+            next_stds = self.policy_noise_scale * self.policy.posterior.q_std(next_psi).to(next_q.dtype)
+            probabilities = thompson_probabilities(next_q, next_stds, self.n_policy_samples)
+            successor_targets, q_targets = expected_sarsa_targets(
+                phi_taken.detach(), data.rewards, next_psi, probabilities, target_weights, data.dones, self.gamma
+            )
+            entropy = -(probabilities * probabilities.clamp_min(1e-12).log()).sum(dim=1).mean()
+        if not self.detach_reward_features:
+            # The Atari code's phi term with its gradient, so the successor-feature loss trains phi too (adds exactly 0)
+            successor_targets = successor_targets + (phi_taken - phi_taken.detach())
+        reward_prediction = phi_taken @ weights
+        rewards = data.rewards.reshape(-1)
+        if self.reward_loss == "huber":
+            reward_loss = F.smooth_l1_loss(reward_prediction, rewards)
+        else:
+            reward_loss = F.mse_loss(reward_prediction, rewards)
+        successor_loss = F.smooth_l1_loss(psi_taken, successor_targets)
+        q_loss = F.smooth_l1_loss((psi_taken @ weights).unsqueeze(-1), q_targets)
+        return reward_loss, successor_loss, q_loss, entropy
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         """Install :class:`SUPosteriorCallback` before the user's callbacks."""

@@ -12,6 +12,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv, SimpleMultiObsEnv
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
+from torch.nn import functional as F
 
 from sb3_bdqn import SU
 from sb3_bdqn.envs import DeepSea
@@ -40,6 +41,7 @@ def test_public_api_and_paper_defaults():
     assert (model.batch_size, model.buffer_size, model.learning_rate, model.gradient_steps) == (100, 1_000_000, 1e-3, 40)
     assert (model.train_freq.frequency, model.train_freq.unit.value) == (1, "episode")
     assert model.n_policy_samples == 20 and model.resample_on_episode_end and model.sample_interval is None
+    assert model.reward_loss == "mse" and model.detach_reward_features  # the tabular code's losses
     policy = model.policy
     assert policy.su_net.reward_features_dim == 20 and policy.posterior.thompson_noise.shape == (1, 20)
     assert isinstance(policy.optimizer, th.optim.Adam) and policy.optimizer.defaults["fused"]
@@ -286,6 +288,41 @@ def test_train_uses_the_thompson_policy_at_the_next_state(monkeypatch):
     assert all(not th.equal(before[key], after[key]) for key in before), [k for k in before if th.equal(before[k], after[k])]
 
 
+@pytest.mark.parametrize("reward_loss", ["mse", "huber"])
+def test_loss_options(reward_loss):
+    """
+    reward_loss picks the reward regression's loss; detach_reward_features=False (the Atari code) lets the
+    successor-feature loss train phi through the phi(s, a) term of its target, leaving every loss value unchanged.
+    """
+    model = small_model(IdentityEnv(3, ep_length=10), seed=0, reward_loss=reward_loss)
+    model.learn(40)
+    assert model.replay_buffer is not None
+    data = model.replay_buffer.sample(16)
+    phi_weights = [p for name, p in model.su_net.named_parameters() if name.startswith("phi_net")]
+
+    def losses_and_phi_gradient(detach: bool) -> tuple[list[float], list[th.Tensor]]:
+        model.detach_reward_features = detach
+        th.manual_seed(3)  # the same pi_hat draws
+        losses = model.losses(data)
+        gradients = th.autograd.grad(losses[1], phi_weights, allow_unused=True, materialize_grads=True)
+        return [float(loss.detach()) for loss in losses], list(gradients)
+
+    detached, detached_gradient = losses_and_phi_gradient(True)
+    trained, trained_gradient = losses_and_phi_gradient(False)
+    assert detached == trained
+    assert all((gradient == 0).all() for gradient in detached_gradient)
+    assert any((gradient != 0).any() for gradient in trained_gradient)
+    reward_part, successor_part, q_part, _ = model.losses(data)
+    (reward_part + successor_part + q_part).backward()
+    assert all(parameter.grad is None for parameter in model.su_net_target.parameters())  # targets carry no gradient
+    with th.no_grad():
+        phi, _ = model.su_net.features(data.observations)
+        prediction = phi[th.arange(16), data.actions.long().reshape(-1)] @ model.su_net.reward_weights
+    expected_loss = F.smooth_l1_loss if reward_loss == "huber" else F.mse_loss
+    assert detached[0] == pytest.approx(float(expected_loss(prediction, data.rewards.reshape(-1))), rel=1e-6)
+    assert float(prediction.abs().sum()) > 0  # w has trained: the prediction compared is not identically 0
+
+
 def test_predict_semantics():
     model = small_model(IdentityEnv(3), seed=0)
     su_net, posterior = model.su_net, model.policy.posterior
@@ -486,6 +523,8 @@ def test_cnn_and_dict_observations():
         (dict(policy_kwargs=dict(reward_features_dim=0)), "reward_features_dim"),
         (dict(policy_kwargs=dict(net_arch=[16, 0])), "net_arch"),
         (dict(policy_kwargs=dict(normalize_reward_features="per_state")), "normalize_reward_features"),
+        (dict(reward_loss="l1"), "reward_loss"),
+        (dict(detach_reward_features=0), "detach_reward_features"),
         (dict(policy_kwargs=dict(normalize_reward_features=1)), "normalize_reward_features"),
     ],
 )

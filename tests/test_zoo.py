@@ -500,7 +500,7 @@ def test_sampler_gives_su_arguments():
         assert model.sample_interval == (None if raw["resampling"] == "episode" else raw["sample_interval"])
         for name in (
             "prior_variance", "noise_variance", "n_policy_samples", "target_update_interval", "policy_noise_scale",
-            "posterior_decay",
+            "posterior_decay", "reward_loss", "detach_reward_features",
         ):  # fmt: skip
             assert getattr(model, name) == raw[name]
         seen.add(raw["resampling"])
@@ -564,7 +564,7 @@ def test_su_preset_builds_a_model(tmp_path, section):
         if name in ("gamma", "batch_size", "target_update_interval", "sample_interval", "resample_on_episode_end",
                     "prior_variance", "noise_variance", "covariance_scale", "n_policy_samples", "max_grad_norm",
                     "policy_noise_scale", "optimize_memory_usage", "learning_starts", "gradient_steps",
-                    "posterior_decay"):  # fmt: skip
+                    "posterior_decay", "reward_loss", "detach_reward_features"):  # fmt: skip
             assert getattr(model, name) == value, name
     if "learning_rate" in preset:
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(preset["learning_rate"])
