@@ -32,6 +32,9 @@ def main() -> None:
         raise SystemExit(f"--envs: runs missing from {args.out / 'results.csv'}: {missing}")
     low = {env: min(v for (_, e, _), v in final.items() if e == env) for env in args.envs}
     high = {env: max(v for (_, e, _), v in final.items() if e == env) for env in args.envs}
+    constant = [env for env in args.envs if high[env] == low[env]]
+    if constant:
+        raise SystemExit(f"--envs: every run scored the same on {constant}: min-max normalisation needs a range")
     scores = {
         algo: np.array([[(final[algo, env, seed] - low[env]) / (high[env] - low[env]) for env in args.envs] for seed in seeds])
         for algo in algos

@@ -6,7 +6,7 @@ reward-weight vector w on a shared torso, plus the Bayesian linear regression (B
 whose errors are correlated across states and actions (``Cov = psi Sigma psi'^T``), which is what makes SU explore deeply.
 """
 
-from typing import Any
+from typing import Any, Literal
 
 import torch as th
 from gymnasium import spaces
@@ -96,7 +96,7 @@ class SUNetwork(BasePolicy):
         phi_net_arch: list[int],
         reward_features_dim: int,
         psi_init: float | None,
-        normalize_reward_features: bool | str = False,
+        normalize_reward_features: bool | Literal["joint"] = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
@@ -361,7 +361,7 @@ class SUPolicy(BasePolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = 1.0,
-        normalize_reward_features: bool | str = False,
+        normalize_reward_features: bool | Literal["joint"] = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
@@ -521,7 +521,7 @@ class CnnPolicy(SUPolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = None,
-        normalize_reward_features: bool | str = False,
+        normalize_reward_features: bool | Literal["joint"] = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
@@ -580,7 +580,7 @@ class MultiInputPolicy(SUPolicy):
         phi_net_arch: list[int] | None = None,
         reward_features_dim: int = 20,
         psi_init: float | None = None,
-        normalize_reward_features: bool | str = False,
+        normalize_reward_features: bool | Literal["joint"] = False,
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,

@@ -40,3 +40,9 @@ def test_aggregate_iqm_normalises_per_env(tmp_path: Path):
     assert iqm == {"bad": 0.0, "good": 1.0, "mid": 0.25}
     missing = subprocess.run([*command[:-4], "a", "c"], capture_output=True, text=True, timeout=120)
     assert missing.returncode != 0 and "missing" in missing.stderr
+    # every run scoring the same on env b leaves nothing to normalise by: an error, not a division by zero
+    flat = [line for line in lines if ",b," not in line]
+    flat += [f"{algo},b,{seed},7" for algo in ("good", "mid", "bad") for seed in range(3)]
+    (tmp_path / "results.csv").write_text("\n".join(flat) + "\n")
+    constant = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert constant.returncode != 0 and "['b']" in constant.stderr
