@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 SOURCES := sb3_bdqn tests benchmarks examples train.py enjoy.py record_video.py
 
-.PHONY: setup demo test lint format check-codestyle type benchmark-overhead clean
+.PHONY: setup demo test lint format check-codestyle type docs benchmark-overhead clean
 
 setup: $(VENV)/.installed
 
@@ -13,7 +13,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e ".[atari,minatar,zoo,benchmark,ray,test]"
+	$(BIN)/python -m pip install -q -e ".[atari,minatar,zoo,benchmark,ray,test,docs]"
 	touch $@
 
 # The main job: train BDQN and SB3's DQN on CartPole-v1 (same seed, same budget: the preset's 1e5 steps) with
@@ -39,8 +39,12 @@ check-codestyle: setup
 type: setup
 	$(BIN)/mypy
 
+# The documentation site (Sphinx, warnings are errors): docs/_build/html/index.html
+docs: setup
+	$(BIN)/sphinx-build -W --keep-going -b html docs docs/_build/html
+
 benchmark-overhead: setup
 	$(BIN)/python benchmarks/overhead.py
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache docs/_build

@@ -1,5 +1,5 @@
 """
-Action gaps of the final models of a benchmark sweep (``python -m sb3_bdqn.benchmark --out DIR``), on the states
+Action gaps of the final models of a benchmark sweep (``python -m sb3_bdqn.zoo.benchmark --out DIR``), on the states
 that each model's own greedy play visits: mean Q, the mean gap between the best and the worst action and between the
 best and the second, and for SU the posterior std of Q (what its Thompson draws perturb Q by) and |psi|.
 

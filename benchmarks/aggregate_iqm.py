@@ -1,5 +1,5 @@
 """
-IQM across environments of a benchmark sweep's final evaluations (``python -m sb3_bdqn.benchmark --out DIR``), as
+IQM across environments of a benchmark sweep's final evaluations (``python -m sb3_bdqn.zoo.benchmark --out DIR``), as
 rliable aggregates Atari games: each environment's scores min-max normalised over all runs of that environment,
 then the IQM over every (seed, environment) score of an algorithm, with a 95% stratified-bootstrap CI.
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_bdqn.benchmark import iqm_with_ci
+from sb3_bdqn.zoo.benchmark import iqm_with_ci
 
 
 def main() -> None:

@@ -25,8 +25,7 @@ import numpy as np
 import torch as th
 from stable_baselines3 import DQN
 
-from sb3_bdqn import BDQN
-from sb3_bdqn.ddqn import DDQN
+from sb3_bdqn import BDQN, DDQN
 from sb3_bdqn.envs import DeepSea
 
 

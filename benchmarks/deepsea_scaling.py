@@ -1,7 +1,7 @@
 """
 DeepSea scaling report: bsuite's score and episodes to solve against N, from the comparison harness's output.
 
-Reads ``results.csv`` of one or more harness folders (``python -m sb3_bdqn.benchmark ... --out OUT``; without one,
+Reads ``results.csv`` of one or more harness folders (``python -m sb3_bdqn.zoo.benchmark ... --out OUT``; without one,
 e.g. while the sweep runs, the finished runs' ``result.json`` markers) and the
 Monitor log (``0.monitor.csv``: ``bad_episode`` and, when recorded, ``diagonal_depth``) of each finished DeepSea run,
 and prints per algorithm (``algo``, or ``algo (folder)`` when several folders are given):

@@ -35,8 +35,7 @@ from stable_baselines3.common.env_util import make_atari_env
 from stable_baselines3.common.torch_layers import NatureCNN
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecTransposeImage
 
-from sb3_bdqn import BDQN, SU
-from sb3_bdqn.ddqn import DDQN
+from sb3_bdqn import BDQN, DDQN, SU
 
 MODEL_NAMES = ("bdqn", "bdqn_two_passes", "bdqn_unflushed", "bdqn_max", "dqn", "dqn_fused", "ddqn", "su")
 LABELS = {
@@ -61,7 +60,7 @@ def make_env(env_id: str) -> gym.Env | VecEnv:
     if env_id.startswith("MinAtar/"):
         from minatar.gym import register_envs
 
-        from sb3_bdqn.zoo_utils import MinAtarWrapper
+        from sb3_bdqn.common.wrappers import MinAtarWrapper
 
         register_envs()
         return MinAtarWrapper(gym.make(env_id))
@@ -114,7 +113,7 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tu
     factories: dict[str, Callable[[], BaseAlgorithm]] = {
         "bdqn": lambda: bdqn(True),
         "bdqn_two_passes": lambda: bdqn(False),
-        # the CPU default without the denormal flushing of its gradient steps (sb3_bdqn.numerics), for comparison
+        # the CPU default without the denormal flushing of its gradient steps (sb3_bdqn.common.numerics), for comparison
         "bdqn_unflushed": lambda: bdqn(False),
         "bdqn_max": lambda: bdqn(False, double_q=False),
         "dqn": lambda: DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
@@ -328,7 +327,7 @@ def main() -> None:
         return
 
     if not args.skip_steps:
-        from sb3_bdqn.zoo_utils import MinAtarCNN
+        from sb3_bdqn.common.torch_layers import MinAtarCNN
 
         cases: dict[str, dict[str, Any]] = {
             "CartPole-v1": dict(net_arch=[64, 64]),

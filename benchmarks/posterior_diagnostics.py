@@ -19,9 +19,10 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 
-from sb3_bdqn import BDQN, blr
+from sb3_bdqn import BDQN
+from sb3_bdqn.common import blr
+from sb3_bdqn.common.wrappers import MinAtarWrapper
 from sb3_bdqn.zoo import register_envs
-from sb3_bdqn.zoo_utils import MinAtarWrapper
 
 
 def play(model: BDQN, env: gym.Env, mode: str, episodes: int, resample_every: int | None, seed: int) -> None:
@@ -63,7 +64,7 @@ def play(model: BDQN, env: gym.Env, mode: str, episodes: int, resample_every: in
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("model", help="a saved BDQN model (.zip)")
-    parser.add_argument("--env", required=True, help="gymnasium id (MinAtar ids get sb3_bdqn.zoo_utils.MinAtarWrapper)")
+    parser.add_argument("--env", required=True, help="gymnasium id (MinAtar ids get sb3_bdqn.common.wrappers.MinAtarWrapper)")
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--resample-every", type=int, default=None, help="also redraw W every N steps")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed; also seeds the Thompson draws")

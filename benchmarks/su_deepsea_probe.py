@@ -19,7 +19,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bdqn import SU, blr
+from sb3_bdqn import SU
+from sb3_bdqn.common import blr
 from sb3_bdqn.envs.deep_sea_scoring import is_bsuite_logged
 
 #: hyperparams/su.yml DeepSea-v0

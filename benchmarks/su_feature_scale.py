@@ -8,7 +8,7 @@ the MinAtar / Atari presets (docs/results.md).
 
     python benchmarks/su_feature_scale.py --env MinAtar/Breakout-v1 --seed 100 -n 150000
     python benchmarks/su_feature_scale.py --env MinAtar/Breakout-v1 --seed 100 -n 150000 \
-        policy_kwargs="dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[], phi_net_arch=[], \
+        policy_kwargs="dict(features_extractor_class=sb3_bdqn.common.torch_layers.MinAtarCNN, net_arch=[], phi_net_arch=[], \
         reward_features_dim=64, psi_init=None, normalize_reward_features=False)"
 
 Overrides are the zoo's ``--hyperparams`` (name=python expression).
@@ -23,7 +23,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import sb3_bdqn
 from sb3_bdqn import SU
-from sb3_bdqn.zoo import _experiment_manager_class, hyperparams_file, register_algos, register_envs
+from sb3_bdqn.zoo import hyperparams_file, register_algos, register_envs
+from sb3_bdqn.zoo.train import _experiment_manager_class
 
 
 class ScaleLog(BaseCallback):

@@ -34,7 +34,7 @@ atari:
   # terminal state; this buffer instead never samples the truncated transitions (their stored next observation is
   # the next episode's reset observation), see sb3_bdqn/buffers.py.
   optimize_memory_usage: True
-  replay_buffer_class: sb3_bdqn.buffers.TruncationAwareReplayBuffer
+  replay_buffer_class: sb3_bdqn.common.buffers.TruncationAwareReplayBuffer
   # Paper Sec. VI-b: "RMSProp, with learning rate of 0.0025, and a momentum of 0.95, inspired by [8]".
   # SB3 equivalent: BDQN's default optimiser (no optimizer_class in policy_kwargs) = th.optim.RMSprop(alpha=0.95,
   # momentum=0.95, eps=0.01, centered=True), the DQN-Nature/MXNet centered RMSProp of the code (gamma1=gamma2=0.95,
@@ -140,7 +140,7 @@ Acrobot-v1:
 # MinAtar (Young & Tian 2019): the MinAtar DQN network and replay settings of hyperparams/dqn.yml
 # (16-filter 3x3 conv + FC 128 = phi, d = 128), BDQN periods with the paper's ratios on T_target = 1000.
 MinAtar/Breakout-v1: &minatar-bdqn
-  env_wrapper: sb3_bdqn.zoo_utils.MinAtarWrapper
+  env_wrapper: sb3_bdqn.common.wrappers.MinAtarWrapper
   # MinAtar has no time limit, and a greedy policy can survive without scoring (an evaluation episode ran
   # 24,000 +/- 17,000 steps). A truncation at 27,000 steps = ALE's 108k-frame limit (30 min of play) at frame
   # skip 4, i.e. as many decisions per episode as the Atari protocol. gym.make applies it (TimeLimit inside the
@@ -149,7 +149,7 @@ MinAtar/Breakout-v1: &minatar-bdqn
     max_episode_steps: 27000
   n_timesteps: !!float 1e5
   policy: 'CnnPolicy'
-  policy_kwargs: "dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[],
+  policy_kwargs: "dict(features_extractor_class=sb3_bdqn.common.torch_layers.MinAtarCNN, net_arch=[],
     optimizer_class=th.optim.RMSprop, optimizer_kwargs=dict(alpha=0.95, eps=0.01, centered=True))"
   learning_rate: !!float 2.5e-4
   buffer_size: 100000

@@ -97,7 +97,7 @@ Acrobot-v1:
 # MinAtar: the DQN of the MinAtar paper (Young & Tian 2019, "MinAtar: An Atari-Inspired Testbed ...",
 # Sec. 4 / Appendix, and its PyTorch code examples/dqn.py), mapped onto SB3's DQN:
 #   network      one 3x3 conv, 16 filters, stride 1 + FC 128 + linear Q head
-#                -> sb3_bdqn.zoo_utils.MinAtarCNN as features extractor, net_arch=[]
+#                -> sb3_bdqn.common.torch_layers.MinAtarCNN as features extractor, net_arch=[]
 #   optimiser    RMSProp lr 2.5e-4, squared-gradient momentum 0.95, min squared gradient 0.01, centered
 #                -> th.optim.RMSprop(alpha=0.95, eps=0.01, centered=True) (the MinAtar code's own torch call)
 #   loss         Huber (SB3 DQN: smooth_l1, plus SB3's max_grad_norm=10 which MinAtar does not have)
@@ -106,19 +106,19 @@ Acrobot-v1:
 #                (exploration_fraction 0.1, the zoo's Atari value) since the budget is short
 #   train every step in the paper; here train_freq 4 / gradient_steps 1 (4x fewer updates) so that a run
 #   fits this 2-core CPU (see docs/presets.md); set train_freq: 1 for the paper's update ratio.
-#   observations (10, 10, C) bool -> sb3_bdqn.zoo_utils.MinAtarWrapper: (C, 10, 10) uint8 in {0, 1}
+#   observations (10, 10, C) bool -> sb3_bdqn.common.wrappers.MinAtarWrapper: (C, 10, 10) uint8 in {0, 1}
 #   (SB3 then casts to float without /255; no VecTransposeImage).
 # n_timesteps is the budget measured in docs/presets.md (the paper runs 5e6 frames: use -n 5000000 and
 # -params exploration_fraction:0.02 train_freq:1 to reproduce the paper's schedule).
 MinAtar/Breakout-v1: &minatar-dqn
-  env_wrapper: sb3_bdqn.zoo_utils.MinAtarWrapper
+  env_wrapper: sb3_bdqn.common.wrappers.MinAtarWrapper
   # Time limit (truncation) of 27,000 steps, as in hyperparams/bdqn.yml: MinAtar has none, and a greedy policy can
   # survive without scoring; 27,000 = ALE's 108k-frame limit at frame skip 4 (same decisions per episode as Atari).
   env_kwargs:
     max_episode_steps: 27000
   n_timesteps: !!float 1e5
   policy: 'CnnPolicy'
-  policy_kwargs: "dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[],
+  policy_kwargs: "dict(features_extractor_class=sb3_bdqn.common.torch_layers.MinAtarCNN, net_arch=[],
     optimizer_class=th.optim.RMSprop, optimizer_kwargs=dict(alpha=0.95, eps=0.01, centered=True))"
   learning_rate: !!float 2.5e-4
   buffer_size: 100000

@@ -136,7 +136,7 @@ Acrobot-v1:
 # MinAtar (Young & Tian 2019): env wrapper, time limit, torso, budget, replay and periods of the bdqn MinAtar presets
 # (the MinAtar DQN settings of hyperparams/dqn.yml), SU's heads and schedule as the Atari code. Not tuned.
 MinAtar/Breakout-v1: &minatar-su
-  env_wrapper: sb3_bdqn.zoo_utils.MinAtarWrapper
+  env_wrapper: sb3_bdqn.common.wrappers.MinAtarWrapper
   # As the bdqn MinAtar presets: MinAtar has no time limit; 27,000 steps = ALE's 108k frames at frame skip 4
   # (gym.make applies it inside the zoo's Monitor; train.py also gives it to the evaluation env).
   env_kwargs:
@@ -149,7 +149,7 @@ MinAtar/Breakout-v1: &minatar-su
   # with torch's init (SU's CnnPolicy default); Adam (both code bases; the bdqn preset uses MinAtar DQN's RMSProp).
   # Without the normalisation the scale of phi drifts (|phi| ~ 1e3, |w| ~ 1e-3 on a tuning seed, docs/results.md)
   # and SU barely learns Breakout.
-  policy_kwargs: "dict(features_extractor_class=sb3_bdqn.zoo_utils.MinAtarCNN, net_arch=[], phi_net_arch=[],
+  policy_kwargs: "dict(features_extractor_class=sb3_bdqn.common.torch_layers.MinAtarCNN, net_arch=[], phi_net_arch=[],
     reward_features_dim=64, psi_init=None, normalize_reward_features=True)"
   # The bdqn MinAtar rate (MinAtar DQN's 2.5e-4), between the tabular 1e-3 and the Atari 5e-5 (tuned for 1e8 steps).
   learning_rate: !!float 2.5e-4
@@ -213,7 +213,7 @@ atari:
   # SB3: 1M Atari frames only fit with memory-optimised storage; this buffer never samples ALE's 108k-frame
   # truncations (whose stored next observation is the next episode's reset), as the bdqn atari preset.
   optimize_memory_usage: True
-  replay_buffer_class: sb3_bdqn.buffers.TruncationAwareReplayBuffer
+  replay_buffer_class: sb3_bdqn.common.buffers.TruncationAwareReplayBuffer
   # Atari code: Adam 5e-5.
   learning_rate: !!float 5e-5
   # Atari code: batch 32.

@@ -13,8 +13,9 @@ from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv, SimpleMulti
 from stable_baselines3.common.torch_layers import NatureCNN
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_bdqn import BDQN, CnnPolicy, MlpPolicy, MultiInputPolicy
-from sb3_bdqn.policies import BDQNPolicy
+from sb3_bdqn import BDQN
+from sb3_bdqn.bdqn import CnnPolicy, MlpPolicy, MultiInputPolicy
+from sb3_bdqn.bdqn.policies import BDQNPolicy
 
 SMALL = dict(
     learning_starts=50,

@@ -1,4 +1,4 @@
-"""The comparison harness (sb3_bdqn.benchmark) end to end on miniature sweeps (DeepSea size 5, 300 steps per run)."""
+"""The comparison harness (sb3_bdqn.zoo.benchmark) end to end on miniature sweeps (DeepSea size 5, 300 steps per run)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ pytest.importorskip("rl_zoo3")
 pytest.importorskip("rliable")
 pytest.importorskip("matplotlib")
 
-from sb3_bdqn import benchmark
+from sb3_bdqn.zoo import benchmark
 
 ROOT = Path(__file__).resolve().parent.parent
 CONF_DIR = str(ROOT / "benchmarks" / "hyperparams")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_bdqn import blr
+from sb3_bdqn.common import blr
 
 
 def numpy_posterior(features, actions, targets, n_actions, prior_variance, noise_variance):

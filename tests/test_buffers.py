@@ -10,7 +10,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_bdqn.buffers import TruncationAwareReplayBuffer
+from sb3_bdqn.common.buffers import TruncationAwareReplayBuffer
 
 LIMIT = 6
 

@@ -5,7 +5,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from torch.nn import functional as F
 
-from sb3_bdqn.ddqn import DDQN
+from sb3_bdqn import DDQN
 
 TINY = dict(net_arch=[16])
 

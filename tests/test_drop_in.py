@@ -11,7 +11,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from sb3_bdqn import BDQN
-from sb3_bdqn.policies import BLRQNetwork
+from sb3_bdqn.bdqn.policies import BLRQNetwork
 
 SMALL = dict(
     learning_starts=50,

@@ -1,11 +1,11 @@
-"""Denormal flushing around gradient steps (sb3_bdqn.numerics): on during BDQN's steps on CPU, restored after."""
+"""Denormal flushing around gradient steps (sb3_bdqn.common.numerics): on during BDQN's steps on CPU, restored after."""
 
 import pytest
 import torch as th
 from stable_baselines3.common.envs import IdentityEnv
 
 from sb3_bdqn import BDQN
-from sb3_bdqn.numerics import flush_denormal_enabled, flushed_denormals
+from sb3_bdqn.common.numerics import flush_denormal_enabled, flushed_denormals
 
 if not th.set_flush_denormal(False):
     pytest.skip("this CPU cannot flush denormals (torch.set_flush_denormal is x86-only)", allow_module_level=True)

@@ -16,8 +16,8 @@ from torch.nn import functional as F
 
 from sb3_bdqn import SU
 from sb3_bdqn.envs import DeepSea
-from sb3_bdqn.su import expected_sarsa_targets, thompson_probabilities
-from sb3_bdqn.su_policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUPolicy, SUQNetwork, random_argmax
+from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUPolicy, SUQNetwork, random_argmax
+from sb3_bdqn.su.su import expected_sarsa_targets, thompson_probabilities
 
 SMALL = dict(
     buffer_size=2_000,
@@ -268,7 +268,7 @@ def test_train_uses_the_thompson_policy_at_the_next_state(monkeypatch):
         seen.append((q_values, q_stds, n_samples))
         return thompson_probabilities(q_values, q_stds, n_samples)
 
-    monkeypatch.setattr("sb3_bdqn.su.thompson_probabilities", recording)
+    monkeypatch.setattr("sb3_bdqn.su.su.thompson_probabilities", recording)
     buffer = model.replay_buffer
     assert buffer is not None
     np.random.seed(1)  # the replay samples with numpy's global generator

@@ -10,7 +10,8 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from torch.nn import functional as F
 
-from sb3_bdqn import BDQN, blr
+from sb3_bdqn import BDQN
+from sb3_bdqn.common import blr
 
 SMALL = dict(
     learning_starts=50,

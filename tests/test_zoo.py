@@ -134,7 +134,7 @@ def test_enjoy_thompson_resamples(tmp_path, monkeypatch, capsys):
 
 def test_thompson_mode_redraws_each_env_at_its_episode_start(tmp_path):
     from sb3_bdqn import BDQN
-    from sb3_bdqn.zoo import _InferenceLoader
+    from sb3_bdqn.zoo.enjoy import _InferenceLoader
 
     BDQN("MlpPolicy", "CartPole-v1", buffer_size=100, learning_starts=10, seed=0).save(tmp_path / "model.zip")
     model = _InferenceLoader(BDQN, thompson_resample=True).load(tmp_path / "model.zip")
@@ -221,7 +221,7 @@ def test_sampler_gives_bdqn_arguments():
     import gymnasium as gym
 
     from sb3_bdqn import BDQN
-    from sb3_bdqn.hyperparams_opt import NET_ARCHS, sample_bdqn_params
+    from sb3_bdqn.zoo.hyperparams_opt import NET_ARCHS, sample_bdqn_params
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(5):
@@ -259,7 +259,7 @@ def test_atari_preset_pong(tmp_path, train_in_process):
     assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(0.0025)
     assert model.target_update_interval == 10_000 and model.sample_interval == 100
     # memory-optimised storage that leaves ALE's 108k-frame truncations out of the samples (tests/test_buffers.py)
-    from sb3_bdqn.buffers import TruncationAwareReplayBuffer
+    from sb3_bdqn.common.buffers import TruncationAwareReplayBuffer
 
     assert model.optimize_memory_usage
     assert isinstance(model.replay_buffer, TruncationAwareReplayBuffer) and model.replay_buffer.skip_truncated
@@ -299,8 +299,8 @@ def test_minatar_presets_have_a_time_limit():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.monitor import Monitor
 
+    from sb3_bdqn.common.wrappers import MinAtarWrapper
     from sb3_bdqn.zoo import hyperparams_file, register_envs
-    from sb3_bdqn.zoo_utils import MinAtarWrapper
 
     register_envs("MinAtar/Breakout-v1")
     for algo in ("bdqn", "dqn", "ddqn"):
@@ -336,10 +336,9 @@ def test_register_and_conf_resolution():
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
     from rl_zoo3.utils import ALGOS
 
-    from sb3_bdqn import BDQN
-    from sb3_bdqn.ddqn import DDQN
-    from sb3_bdqn.su import SU
-    from sb3_bdqn.zoo import _with_default_conf, default_conf_file, hyperparams_file, register_algos
+    from sb3_bdqn import BDQN, DDQN, SU
+    from sb3_bdqn.zoo import default_conf_file, hyperparams_file, register_algos
+    from sb3_bdqn.zoo.train import _with_default_conf
 
     assert register_algos(strict=True) == ["bdqn", "su", "ddqn"]
     assert register_algos(strict=True) == ["bdqn", "su", "ddqn"]  # idempotent
@@ -380,7 +379,8 @@ def test_minatar_wrapper_and_cnn():
     import torch as th
     from minatar.gym import register_envs
 
-    from sb3_bdqn.zoo_utils import MinAtarCNN, MinAtarWrapper
+    from sb3_bdqn.common.torch_layers import MinAtarCNN
+    from sb3_bdqn.common.wrappers import MinAtarWrapper
 
     if "MinAtar/Breakout-v1" not in gym.envs.registry:
         register_envs()
@@ -438,7 +438,7 @@ def test_train_su_cartpole_and_enjoy_both_modes(tmp_path, monkeypatch, capsys):
 
 def test_su_thompson_mode_acts_on_each_env_own_draw(tmp_path):
     from sb3_bdqn import SU
-    from sb3_bdqn.zoo import _InferenceLoader
+    from sb3_bdqn.zoo.enjoy import _InferenceLoader
 
     kwargs = dict(buffer_size=100, policy_kwargs=dict(net_arch=[32], psi_init=None), seed=0)
     SU("MlpPolicy", "CartPole-v1", **kwargs).save(tmp_path / "model.zip")
@@ -471,7 +471,7 @@ def test_sampler_gives_su_arguments():
     import gymnasium as gym
 
     from sb3_bdqn import SU
-    from sb3_bdqn.hyperparams_opt import (
+    from sb3_bdqn.zoo.hyperparams_opt import (
         SU_NET_ARCHS,
         SU_PSI_INITS,
         SU_REWARD_FEATURE_NORMS,
@@ -547,7 +547,8 @@ def test_su_preset_builds_a_model(tmp_path, section):
     import rl_zoo3.import_envs  # noqa: F401  (ALE ids)
 
     from sb3_bdqn import SU
-    from sb3_bdqn.zoo import _experiment_manager_class, hyperparams_file, register_algos, register_envs
+    from sb3_bdqn.zoo import hyperparams_file, register_algos, register_envs
+    from sb3_bdqn.zoo.train import _experiment_manager_class
 
     env_id = SU_SECTION_ENVS.get(section, section)
     register_algos(strict=True)
@@ -588,7 +589,7 @@ def test_su_deepsea_preset_is_su_defaults():
     import inspect
 
     from sb3_bdqn import SU
-    from sb3_bdqn.su_policies import SUPolicy
+    from sb3_bdqn.su.policies import SUPolicy
     from sb3_bdqn.zoo import hyperparams_file
 
     preset = dict(yaml.safe_load(hyperparams_file("su").read_text())["DeepSea-v0"])

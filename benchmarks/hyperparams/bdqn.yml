@@ -1,4 +1,4 @@
-# DeepSea presets for the comparison harness (python -m sb3_bdqn.benchmark --conf-dir benchmarks/hyperparams).
+# DeepSea presets for the comparison harness (python -m sb3_bdqn.zoo.benchmark --conf-dir benchmarks/hyperparams).
 # Same torso (MLP [64, 64], ReLU), optimiser (Adam 1e-3), replay, batch and target settings as dqn.yml / ddqn.yml;
 # Thompson sampling on the BLR head replaces epsilon-greedy. Choices for DeepSea (see docs/results.md, sensitivity):
 DeepSea-v0:

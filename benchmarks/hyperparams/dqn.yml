@@ -1,4 +1,4 @@
-# DeepSea presets for the comparison harness (python -m sb3_bdqn.benchmark --conf-dir benchmarks/hyperparams).
+# DeepSea presets for the comparison harness (python -m sb3_bdqn.zoo.benchmark --conf-dir benchmarks/hyperparams).
 # DQN (SB3) with the zoo's usual epsilon-greedy schedule (rl_zoo3 DQN defaults: 1.0 -> 0.05 over the first 10%).
 # Torso, optimiser, replay and target settings are shared with bdqn.yml / ddqn.yml; only the exploration differs.
 # The size N comes from the command line: --env-kwargs size:N; the budget from -n (N * episodes steps).

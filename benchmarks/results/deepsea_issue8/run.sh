@@ -6,6 +6,6 @@ set -euo pipefail
 OUT=benchmarks/results/deepsea_issue8
 COMMON=(--envs DeepSea-v0@size=10 DeepSea-v0@size=20 DeepSea-v0@size=30 -n 30000 60000 90000 --seeds 0 1 2
         --eval-episodes 2 --conf-dir benchmarks/hyperparams --jobs 1 --num-threads 1)
-OMP_NUM_THREADS=1 python -m sb3_bdqn.benchmark --algos bdqn dqn "${COMMON[@]}" --out "$OUT/paper"
-OMP_NUM_THREADS=1 python -m sb3_bdqn.benchmark --algos bdqn "${COMMON[@]}" --out "$OUT/rlsvi" -- \
+OMP_NUM_THREADS=1 python -m sb3_bdqn.zoo.benchmark --algos bdqn dqn "${COMMON[@]}" --out "$OUT/paper"
+OMP_NUM_THREADS=1 python -m sb3_bdqn.zoo.benchmark --algos bdqn "${COMMON[@]}" --out "$OUT/rlsvi" -- \
   -params "posterior_target_weights:'sample'"

@@ -11,7 +11,7 @@ for N in $(seq 10 2 50); do
   ENVS+=("DeepSea-v0@size=$N")
   BUDGETS+=($((10000 * N)))
 done
-OMP_NUM_THREADS=1 "$PY" -m sb3_bdqn.benchmark --algos su --envs "${ENVS[@]}" -n "${BUDGETS[@]}" --seeds 0 1 2 \
+OMP_NUM_THREADS=1 "$PY" -m sb3_bdqn.zoo.benchmark --algos su --envs "${ENVS[@]}" -n "${BUDGETS[@]}" --seeds 0 1 2 \
   --eval-episodes 2 --out "$OUT" --analyze-only > /dev/null
 OMP_NUM_THREADS=1 "$PY" benchmarks/deepsea_scaling.py "$OUT" --png docs/img/deepsea_su_scaling.png --text "$OUT/scaling.md"
 # With the former SU sweep (10,000-transition replay, benchmarks/results/deepsea_su_replay10k) and the BDQN /

@@ -21,5 +21,5 @@ for N in "${SIZES[@]}"; do
   BUDGETS+=($((10000 * N)))
 done
 STOP="callback:[{'sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved':{'thresholds':[0.9,0.8],'logged_only':True}}]"
-OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.benchmark --algos su --envs "${ENVS[@]}" -n "${BUDGETS[@]}" \
+OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.zoo.benchmark --algos su --envs "${ENVS[@]}" -n "${BUDGETS[@]}" \
   --seeds 0 1 2 --eval-episodes 2 --jobs "${JOBS:-2}" --num-threads 1 --out "$OUT" -- -params "$STOP"

@@ -12,5 +12,5 @@ OUT=benchmarks/results/no_regression
 PY=${PYTHON:-.venv/bin/python}
 ALGOS=(${ALGOS:-su bdqn dqn})
 ENVS=(${ENVS:-MinAtar/Breakout-v1 MinAtar/SpaceInvaders-v1 MinAtar/Asterix-v1 CartPole-v1 Acrobot-v1})
-OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.benchmark --algos "${ALGOS[@]}" --envs "${ENVS[@]}" -n 500000 \
+OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.zoo.benchmark --algos "${ALGOS[@]}" --envs "${ENVS[@]}" -n 500000 \
   --seeds 0 1 2 --eval-freq 50000 --eval-episodes 10 --jobs "${JOBS:-2}" --num-threads 1 --out "$OUT"

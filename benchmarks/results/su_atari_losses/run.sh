@@ -6,6 +6,6 @@
 #   nohup bash benchmarks/results/su_atari_losses/run.sh > benchmarks/results/su_atari_losses/run.log 2>&1 &
 set -euo pipefail
 PY=${PYTHON:-.venv/bin/python}
-OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.benchmark --algos su --envs ${ENVS:-MinAtar/SpaceInvaders-v1} \
+OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.zoo.benchmark --algos su --envs ${ENVS:-MinAtar/SpaceInvaders-v1} \
   -n 500000 --seeds 0 1 2 --eval-freq 50000 --eval-episodes 10 --jobs "${JOBS:-2}" --num-threads 1 \
   --out benchmarks/results/su_atari_losses -- --hyperparams "reward_loss:'huber'" detach_reward_features:False

@@ -13,7 +13,7 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_bdqn import blr
+from sb3_bdqn.common import blr
 
 
 class FeatureNetwork(BasePolicy):

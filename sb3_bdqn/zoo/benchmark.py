@@ -27,7 +27,7 @@ Learning curves, bootstrap bands and rliable's aggregate plots come from the zoo
 
 Example (DeepSea presets of ``benchmarks/hyperparams``, 3 seeds, 2 sizes)::
 
-    python -m sb3_bdqn.benchmark --algos bdqn dqn ddqn --envs DeepSea-v0@size=10 DeepSea-v0@size=14 \\
+    python -m sb3_bdqn.zoo.benchmark --algos bdqn dqn ddqn --envs DeepSea-v0@size=10 DeepSea-v0@size=14 \\
         --seeds 0 1 2 -n 20000 28000 --conf-dir benchmarks/hyperparams --out benchmarks/results/deepsea
 
 Everything after a lone ``--`` goes to the zoo unchanged (e.g. ``-- -params learning_starts:100``).
@@ -84,7 +84,7 @@ TRAIN_CODE = "from sb3_bdqn.zoo import train_main; train_main()"
 #: Ways to run the training processes
 BACKENDS = ("local", "ray")
 #: The folder that holds the ``sb3_bdqn`` package (a source checkout's root, or site-packages when installed)
-PACKAGE_PARENT = Path(__file__).resolve().parent.parent
+PACKAGE_PARENT = Path(__file__).resolve().parents[2]
 
 
 @dataclass(frozen=True)
@@ -586,7 +586,7 @@ def _seed(text: str) -> int:
 def make_parser() -> argparse.ArgumentParser:
     """:return: the harness's argument parser"""
     parser = argparse.ArgumentParser(
-        prog="python -m sb3_bdqn.benchmark",
+        prog="python -m sb3_bdqn.zoo.benchmark",
         description="Train {algos} x {envs} x {seeds} with the zoo (train.py) and summarise. "
         "Arguments after a lone '--' are passed to the zoo.",
     )

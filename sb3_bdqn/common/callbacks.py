@@ -1,17 +1,40 @@
 """
-The two BDQN schedules, as SB3 callbacks that ``BDQN.learn`` installs before the user's callbacks.
+Posterior-refresh and Thompson-resampling schedules, as SB3 callbacks that the algorithm's ``learn`` installs before
+the user's callbacks.
 
-Both fire when ``model.num_timesteps`` crosses a multiple of their period, so they depend on nothing but
-the step counter: repeated ``learn(reset_num_timesteps=False)`` calls and save/load continue the schedule.
+They fire when ``model.num_timesteps`` crosses a multiple of their period, so they depend on nothing but the step
+counter: repeated ``learn(reset_num_timesteps=False)`` calls and save/load continue the schedule. The models they
+drive are described by protocols, so that this module needs no algorithm.
 """
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-if TYPE_CHECKING:
-    from sb3_bdqn.bdqn import BDQN
+
+class PosteriorModel(Protocol):
+    """What :class:`PosteriorUpdateCallback` needs of its model (BDQN has it)."""
+
+    n_envs: int
+    posterior_update_interval: int
+    posterior_update_pending: bool
+
+    def posterior_warmup_steps(self) -> list[int]: ...
+
+    def update_posterior(self) -> None: ...
+
+
+class ThompsonModel(Protocol):
+    """What :class:`ThompsonSamplingCallback` needs of its model (BDQN has it)."""
+
+    n_envs: int
+    sample_interval: int
+    resample_on_episode_end: bool
+
+    def resample_weights(self, indices: list[int] | None = None) -> None: ...
+
+    def pop_disagreement_rate(self) -> float | None: ...
 
 
 def crossed_multiple(num_timesteps: int, n_envs: int, period: int) -> bool:
@@ -35,7 +58,7 @@ class PosteriorUpdateCallback(BaseCallback):
     Algorithm 1 (line 15-16 before line 18-19), at most ``train_freq`` steps later and before any gradient step.
     """
 
-    model: "BDQN"
+    model: PosteriorModel  # type: ignore[assignment]
 
     def _init_callback(self) -> None:
         self.warmup_steps = self.model.posterior_warmup_steps()
@@ -61,7 +84,7 @@ class ThompsonSamplingCallback(BaseCallback):
     from the mean-greedy action since the last rollout.
     """
 
-    model: "BDQN"
+    model: ThompsonModel  # type: ignore[assignment]
 
     def _on_step(self) -> bool:
         model = self.model

@@ -22,7 +22,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_bdqn import blr
+from sb3_bdqn.common import blr
 
 
 def near_maxima(values: th.Tensor) -> th.Tensor:

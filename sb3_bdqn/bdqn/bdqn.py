@@ -16,10 +16,10 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorch
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from torch.nn import functional as F
 
-from sb3_bdqn import blr
-from sb3_bdqn.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback
-from sb3_bdqn.numerics import flushed_denormals
-from sb3_bdqn.policies import BDQNPolicy, BLRQNetwork, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
+from sb3_bdqn.bdqn.policies import BDQNPolicy, BLRQNetwork, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
+from sb3_bdqn.common import blr
+from sb3_bdqn.common.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback
+from sb3_bdqn.common.numerics import flushed_denormals
 
 SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
 

@@ -25,10 +25,10 @@ from stable_baselines3.common.type_aliases import (
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from torch.nn import functional as F
 
-from sb3_bdqn import blr
-from sb3_bdqn.callbacks import crossed_multiple
-from sb3_bdqn.numerics import flushed_denormals
-from sb3_bdqn.su_policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, near_maxima
+from sb3_bdqn.common import blr
+from sb3_bdqn.common.callbacks import crossed_multiple
+from sb3_bdqn.common.numerics import flushed_denormals
+from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, near_maxima
 
 SelfSU = TypeVar("SelfSU", bound="SU")
 
@@ -86,7 +86,7 @@ class SU(OffPolicyAlgorithm):
     Paper: Janz et al., NeurIPS 2019 (https://arxiv.org/abs/1810.06530); code: github.com/DavidJanz/
     successor_uncertainties_tabular and .../successor_uncertainties_atari.
 
-    Model (see :class:`~sb3_bdqn.su_policies.SUNetwork`): reward features ``phi(s, a)`` with ``r ~ phi^T w``, successor
+    Model (see :class:`~sb3_bdqn.su.policies.SUNetwork`): reward features ``phi(s, a)`` with ``r ~ phi^T w``, successor
     features ``psi(s, a) ~ E[sum_t gamma^t phi(s_t, a_t)]`` and ``Q = psi^T w``. The BLR of observed rewards on phi
     (prior ``N(0, prior_variance I)``, noise ``noise_variance``, float64, updated at every environment step with phi
     as computed when acting) gives ``Sigma``; as in both of the authors' code bases, the mean of the draws is the
@@ -152,7 +152,7 @@ class SU(OffPolicyAlgorithm):
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
     :param policy_kwargs: additional arguments to be passed to the policy on creation (``reward_features_dim`` d = 20
         as in the authors' Deep Sea spec, ``net_arch``, ``phi_net_arch``, ``psi_init``: see
-        :class:`~sb3_bdqn.su_policies.SUPolicy`)
+        :class:`~sb3_bdqn.su.policies.SUPolicy`)
     :param verbose: the verbosity level: 0 no output, 1 info, 2 debug
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.

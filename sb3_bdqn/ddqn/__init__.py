@@ -1,0 +1,3 @@
+from sb3_bdqn.ddqn.ddqn import DDQN
+
+__all__ = ["DDQN"]
