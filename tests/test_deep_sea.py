@@ -15,6 +15,7 @@ from sb3_bdqn.envs import (
     DeepSea,
     bad_episode_fraction,
     beats_dithering,
+    bsuite_solve_rule,
     deep_sea_score,
     episodes_to_solve,
 )
@@ -222,6 +223,59 @@ def test_episodes_to_solve() -> None:
     assert episodes_to_solve([1] * 50) is None
     assert episodes_to_solve([]) is None
     assert episodes_to_solve([0, 1, 1, 1]) == 1  # first episode good -> fraction 0 < 0.9
+
+
+def test_stochastic_solve_rule() -> None:
+    # bsuite's deep_sea_stochastic: threshold 0.8, and only episodes >= 100 count
+    assert bsuite_solve_rule(deterministic=False) == {"threshold": 0.8, "min_episode": 100}
+    assert bsuite_solve_rule() == {"threshold": 0.9, "min_episode": 1}
+    lucky_start = [0] * 5 + [1] * 95 + [0] * 100  # fraction 0 early (luck), 0.95 at 100, then falling
+    assert episodes_to_solve(lucky_start, threshold=0.8) == 1
+    rule = bsuite_solve_rule(deterministic=False)
+    solved_at = episodes_to_solve(lucky_start, **rule)
+    fraction = bad_episode_fraction(lucky_start)
+    assert solved_at is not None and solved_at >= 100
+    assert fraction[solved_at - 1] < 0.8 <= fraction[solved_at - 2]  # the first episode from 100 on below 0.8
+    assert episodes_to_solve([0] * 99, **rule) is None  # fewer than 100 episodes: never solved
+    assert episodes_to_solve([0] * 100, **rule) == 100
+    with pytest.raises(ValueError, match="min_episode"):
+        episodes_to_solve([0], min_episode=0)
+
+
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_port_matches_bsuite_step_by_step(deterministic: bool) -> None:
+    """
+    The port against bsuite's own ``DeepSea`` (bsuite 0.3.6), with bsuite's noise: the port draws from
+    ``self.np_random`` what bsuite draws from its ``RandomState(seed)`` (``randn`` = ``standard_normal``, ``rand`` =
+    ``random``), in the same order, so giving the port that ``RandomState`` must reproduce every step exactly.
+    """
+    from bsuite.environments.deep_sea import DeepSea as BsuiteDeepSea
+
+    for size, seed in ((4, 0), (10, 1), (21, 2)):
+        reference = BsuiteDeepSea(size, deterministic=deterministic, seed=seed, mapping_seed=BSUITE_MAPPING_SEED)
+        port = DeepSea(size, deterministic=deterministic)
+        port.reset(seed=0)
+        port.np_random = np.random.RandomState(seed)  # type: ignore[assignment]
+        policy_rng = np.random.default_rng(seed)
+        n_treasures = 0
+        for _ in range(60):
+            first = reference.reset()
+            obs, _ = port.reset()
+            np.testing.assert_array_equal(obs, first.observation)
+            terminated = False
+            # Episodes that go "right" always, mostly, or at random: the treasure, the bottom row's noise and bad
+            # episodes all occur
+            right_probability = (1.0, 0.9, 0.0)[policy_rng.integers(3)]
+            while not terminated:
+                action = right_action(port) if policy_rng.random() < right_probability else int(policy_rng.integers(2))
+                step = reference.step(action)
+                obs, reward, terminated, _, info = port.step(action)
+                np.testing.assert_array_equal(obs, step.observation)
+                assert reward == step.reward and terminated == step.last()
+            n_treasures += info["treasure"]
+            assert info["total_bad_episodes"] == reference.bsuite_info()["total_bad_episodes"]
+            assert info["denoised_return"] == reference.bsuite_info()["denoised_return"]
+        assert n_treasures > 0  # the treasure's branch was exercised
 
 
 def test_deep_sea_score() -> None:

@@ -13,6 +13,10 @@ Source: ``bsuite/experiments/deep_sea/analysis.py`` (``find_solution`` and ``sco
   episodes ``<= num_episodes`` (10_000, ``bsuite/experiments/deep_sea/sweep.py``). ``find_solution``'s default
   ``thresh`` is 0.9 (0.8 until bsuite commit b26b429, Oct 2022): solved once >= 10% of all episodes so far were
   good. The project also reports 0.8.
+- bsuite's stochastic variant (``deep_sea_stochastic``, ``bsuite/experiments/deep_sea_stochastic/analysis.py``)
+  keeps only the rows of episodes ``>= 100`` and uses ``thresh=0.8``: a few good episodes can be luck of the
+  environment's noise there (:data:`BSUITE_STOCHASTIC_THRESHOLD`, :data:`BSUITE_STOCHASTIC_MIN_EPISODE`,
+  :func:`bsuite_solve_rule`). Its sweep and its score are the deterministic experiment's.
 - The score of the experiment is the fraction of sizes (bsuite sweep: ``size in range(10, 51, 2)``,
   ``mapping_seed=42``) that are solved with ``episode < 2 ** size + forgiveness`` (``forgiveness=100``),
   i.e. faster than what dithering (e.g. epsilon-greedy) exploration needs.
@@ -30,6 +34,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 BSUITE_SOLVED_THRESHOLD = 0.9
 #: The threshold bsuite used until Oct 2022 (still reported by the project)
 BSUITE_LEGACY_THRESHOLD = 0.8
+#: ``thresh`` of bsuite's ``deep_sea_stochastic.analysis.find_solution``
+BSUITE_STOCHASTIC_THRESHOLD = 0.8
+#: bsuite's ``deep_sea_stochastic`` analysis only looks at episodes from this one on
+BSUITE_STOCHASTIC_MIN_EPISODE = 100
 #: Sizes of bsuite's deep_sea sweep (``range(10, 51, 2)``)
 BSUITE_SIZES = tuple(range(10, 51, 2))
 #: Mantissas of bsuite's ``_logarithmic_logging`` (``bsuite/utils/wrappers.py``)
@@ -75,11 +83,24 @@ def bsuite_logged_episodes(max_episode: int) -> np.ndarray:
     return np.array([episode for episode in range(1, max_episode + 1) if is_bsuite_logged(episode)], dtype=np.int64)
 
 
+def bsuite_solve_rule(deterministic: bool = True) -> dict[str, float | int]:
+    """
+    bsuite's solve rule for a Deep Sea variant, as keyword arguments of :func:`episodes_to_solve`.
+
+    :param deterministic: ``deep_sea`` (True) or ``deep_sea_stochastic`` (False)
+    :return: ``{"threshold": ..., "min_episode": ...}``: 0.9 from episode 1, or 0.8 from episode 100
+    """
+    if deterministic:
+        return {"threshold": BSUITE_SOLVED_THRESHOLD, "min_episode": 1}
+    return {"threshold": BSUITE_STOCHASTIC_THRESHOLD, "min_episode": BSUITE_STOCHASTIC_MIN_EPISODE}
+
+
 def episodes_to_solve(
     bad_flags: Sequence[bool | int | float] | np.ndarray,
     threshold: float = BSUITE_SOLVED_THRESHOLD,
     num_episodes: int | None = None,
     logged_only: bool = False,
+    min_episode: int = 1,
 ) -> int | None:
     """
     First episode at which the running fraction of bad episodes falls strictly below ``threshold``.
@@ -92,12 +113,17 @@ def episodes_to_solve(
         :data:`BSUITE_NUM_EPISODES`); None considers all of them
     :param logged_only: Only look at the episodes bsuite logs (:func:`is_bsuite_logged`), i.e. bsuite's exact
         number; False (default) looks at every episode (never later than bsuite's)
+    :param min_episode: Ignore the episodes before this (1-based) one: bsuite's stochastic variant starts at 100
+        (:func:`bsuite_solve_rule`); the running fraction still counts every episode from the first
     :return: The 1-based episode number, or None if the run is never solved
     """
+    if min_episode < 1:
+        raise ValueError(f"min_episode must be a 1-based episode number (>= 1), got {min_episode!r}")
     fraction = bad_episode_fraction(bad_flags)
     if num_episodes is not None:
         fraction = fraction[:num_episodes]
     below_mask = fraction < threshold
+    below_mask[: min_episode - 1] = False
     if logged_only:
         logged = np.zeros(fraction.size, dtype=bool)
         logged[bsuite_logged_episodes(fraction.size) - 1] = True
