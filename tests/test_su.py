@@ -382,14 +382,15 @@ def test_schedules_continue_across_learn_calls_and_save_load(tmp_path):
     loaded = SU.load(tmp_path / "half.zip", env=DeepSea(size=5))
     assert loaded.n_thompson_resamples == 14 and int(loaded.policy.posterior.counts) == 98
     loaded.learn(28, reset_num_timesteps=False)
-    assert loaded.n_thompson_resamples == 18 and int(loaded.policy.posterior.counts) == 126
+    # one fresh draw as the loaded model resets the env, then the schedule's 4 (at 105, 112, 119, 126)
+    assert loaded.n_thompson_resamples == 19 and int(loaded.policy.posterior.counts) == 126
     # per-episode draws after loading: the episode counter of the env restarts, the draw follows the env's episodes
     per_episode = small_model(DeepSea(size=5), train_freq=1, seed=1)
     per_episode.learn(20)
     per_episode.save(tmp_path / "episodes.zip")
     again = SU.load(tmp_path / "episodes.zip", env=DeepSea(size=5))
     again.learn(20, reset_num_timesteps=False)
-    assert again.n_thompson_resamples == 8
+    assert again.n_thompson_resamples == 9  # a fresh draw at the env reset after loading, then one per episode
 
 
 def test_save_load_random_parameters(tmp_path):

@@ -199,12 +199,14 @@ def test_rlsvi_style_targets_use_one_draw_of_the_previous_posterior(monkeypatch)
     previous_mean = head.posterior_mean.clone()
     with th.no_grad():
         features = model.feature_net(batch.observations).double().numpy()
-        a_hat = (model.feature_net(batch.next_observations) @ head.thompson_weights[0].T).argmax(dim=1, keepdim=True)
+        next_online_features = model.feature_net(batch.next_observations)
         next_target_features = model.feature_net_target(batch.next_observations)
     model.update_posterior()
     target_draw = draws[0][0].float()  # the first draw is the targets' (then come the Thompson redraws)
     assert not th.allclose(target_draw, previous_mean)
     with th.no_grad():
+        # RLSVI: a_hat from the same draw as the value
+        a_hat = (next_online_features @ target_draw.T).argmax(dim=1, keepdim=True)
         next_q = (next_target_features @ target_draw.T).gather(1, a_hat)
     targets = (batch.rewards + (1 - batch.dones) * model.gamma * next_q).double().numpy().ravel()
     actions = batch.actions.numpy().ravel()

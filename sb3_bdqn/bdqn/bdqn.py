@@ -74,9 +74,10 @@ class BDQN(OffPolicyAlgorithm):
         Thompson draw (paper, Algorithm 1 line 14), or ``"mean"``, the posterior mean (authors' code).
     :param posterior_target_weights: ``W_target`` in the posterior refresh's regression targets: ``"mean"``, the
         previous posterior mean (paper, Algorithm 1), or ``"sample"``, one draw from the previous posterior shared
-        by all targets of the refresh, with ``covariance_scale`` (RLSVI-style, not in the paper): the sampled
-        error then carries over into the new posterior, so uncertainty propagates along the chain of bootstrapped
-        targets instead of staying local to each (state, action). The torso loss keeps the mean.
+        by all targets of the refresh, with ``covariance_scale`` (RLSVI-style, not in the paper), which then also
+        picks the double-DQN action ``a_hat`` (one sampled Q-function for both, as RLSVI): the sampled error carries
+        over into the new posterior, so uncertainty propagates along the chain of bootstrapped targets instead of
+        staying local to each (state, action). The torso loss keeps the mean.
     :param loss: ``"mse"``, the squared error of Algorithm 1 line 14 (paper and authors' code), or ``"huber"``,
         the smooth L1 loss of SB3's DQN.
     :param double_q: regression targets (torso loss and posterior) with the double-DQN action
@@ -326,7 +327,7 @@ class BDQN(OffPolicyAlgorithm):
                     loss = F.mse_loss(current_q_values, target_q_values)
                 else:
                     loss = F.smooth_l1_loss(current_q_values, target_q_values)
-                losses.append(loss.item())
+                losses.append(loss.detach())  # read once after the loop: no device sync per gradient step
 
                 self.policy.optimizer.zero_grad()
                 loss.backward()
@@ -336,7 +337,7 @@ class BDQN(OffPolicyAlgorithm):
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/loss", np.mean(losses))
+        self.logger.record("train/loss", th.stack(losses).mean().item())
 
     def _online_features(self, observations: PyTorchObs, next_observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor | None]:
         """
@@ -364,6 +365,7 @@ class BDQN(OffPolicyAlgorithm):
         online_next_features: th.Tensor | None = None,
         target_is_online: bool = False,
         target_weights: th.Tensor | None = None,
+        selection_weights: th.Tensor | None = None,
     ) -> th.Tensor:
         """
         ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9),
@@ -372,16 +374,20 @@ class BDQN(OffPolicyAlgorithm):
         :param online_next_features: ``phi(x')`` of the online torso when already computed
         :param target_is_online: the target torso equals the online one, so one forward pass serves both
         :param target_weights: the weights in place of ``W_target`` (default: ``W_target``, the posterior mean)
+        :param selection_weights: the weights that pick ``a_hat`` on the online features (default: ``W``, the Thompson
+            draw of environment 0, Eq. 9)
         """
         head = self.policy.blr_head
         if target_weights is None:
             target_weights = head.target_weights
+        if selection_weights is None:
+            selection_weights = head.thompson_weights[0]
         if not self.double_q:
             next_q_values = head.q_values(self.feature_net_target(next_observations), target_weights)
             return rewards + (1 - dones) * discounts * next_q_values.max(dim=1, keepdim=True).values
         if online_next_features is None:
             online_next_features = self.feature_net(next_observations)
-        next_actions = head.q_values(online_next_features, head.thompson_weights[0]).argmax(dim=1, keepdim=True)
+        next_actions = head.q_values(online_next_features, selection_weights).argmax(dim=1, keepdim=True)
         target_features = online_next_features if target_is_online else self.feature_net_target(next_observations)
         next_q_values = th.gather(head.q_values(target_features, target_weights), dim=1, index=next_actions)
         return rewards + (1 - dones) * discounts * next_q_values
@@ -423,10 +429,11 @@ class BDQN(OffPolicyAlgorithm):
         head = self.policy.blr_head
         self.policy.set_training_mode(False)
         target_is_online = self._target_is_online()
-        target_weights = head.target_weights
+        target_weights, selection_weights = head.target_weights, None
         if self.posterior_target_weights == "sample":
             draw = blr.sample_weights(head.posterior_mean, head.precision_cholesky, 1, self.covariance_scale)[0]
-            target_weights = draw.to(head.posterior_mean.dtype)
+            # RLSVI: a_hat and its value from the same sampled Q-function
+            target_weights = selection_weights = draw.to(head.posterior_mean.dtype)
         stats = blr.BLRStatistics(head.n_actions, head.features_dim, device=self.device)
         chunk_size = self.posterior_chunk_samples()
         # The first chunk is kept to estimate the mean predictive std once the posterior is known.
@@ -446,6 +453,7 @@ class BDQN(OffPolicyAlgorithm):
                         next_features,
                         target_is_online,
                         target_weights,
+                        selection_weights,
                     )
                     stats.update(features, data.actions, targets)
                     if first_features is None:

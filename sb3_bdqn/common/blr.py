@@ -67,14 +67,16 @@ class BLRStatistics:
             self.gram.mul_(factor)
             self.feature_target.mul_(factor)
 
-    def update(self, features: th.Tensor, actions: th.Tensor | None, targets: th.Tensor) -> None:
+    def update(self, features: th.Tensor, actions: th.Tensor | None, targets: th.Tensor, check_finite: bool = True) -> None:
         """
         Add a chunk of samples.
 
         :param features: Features phi(x), shape (N, d)
         :param actions: Actions taken, integer shape (N,); None for a single regression (``n_actions == 1``)
         :param targets: Regression targets y, shape (N,)
-        :raises NonFiniteStatisticsError: if features or targets contain NaN or inf
+        :param check_finite: Refuse NaN and inf here (one device synchronisation per call); False leaves the check to
+            the caller, e.g. on the accumulated statistics before they are factorised
+        :raises NonFiniteStatisticsError: if features or targets contain NaN or inf (with ``check_finite``)
         """
         features = features.detach().to(th.float64)
         targets = targets.detach().reshape(-1).to(th.float64)
@@ -82,7 +84,7 @@ class BLRStatistics:
             raise ValueError(f"features must have shape (N, {self.features_dim}), got {tuple(features.shape)}")
         if not (features.shape[0] == targets.shape[0] and (actions is None or actions.numel() == targets.shape[0])):
             raise ValueError("features, actions and targets must have the same number of samples")
-        if not bool(th.isfinite(features).all() & th.isfinite(targets).all()):
+        if check_finite and not bool(th.isfinite(features).all() & th.isfinite(targets).all()):
             raise NonFiniteStatisticsError("non-finite features or targets in the posterior statistics")
         if actions is None:
             # One regression (SU's reward model), often fed one sample per environment step: no grouping needed.

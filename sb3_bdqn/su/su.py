@@ -4,12 +4,12 @@ Exploration and Uncertainty in Temporal Difference Learning", NeurIPS 2019 (http
 """
 
 import math
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, Literal, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -77,6 +77,39 @@ def expected_sarsa_targets(
     expected_next = (next_probabilities.unsqueeze(-1) * next_successor_features).sum(dim=1)
     bootstrap = gamma * (1 - dones)
     return reward_features + bootstrap * expected_next, rewards + bootstrap * (expected_next @ next_weights).unsqueeze(-1)
+
+
+def _check_options(
+    detach_reward_features: bool,
+    decay_prior: bool,
+    observe_warmup: bool,
+    bootstrap_weights: str,
+    q_bootstrap: str,
+    n_steps: int,
+    replay_buffer_class: type[ReplayBuffer] | None,
+) -> None:
+    """Refuse SU's flags and choices outside their accepted values, naming the parameter."""
+    for flag_name, flag in (
+        ("detach_reward_features", detach_reward_features),
+        ("decay_prior", decay_prior),
+        ("observe_warmup", observe_warmup),
+    ):
+        if not isinstance(flag, bool):
+            raise ValueError(f"{flag_name} must be True or False, got {flag!r}")
+    if bootstrap_weights not in ("target", "online"):
+        raise ValueError(f"bootstrap_weights must be 'target' or 'online', got {bootstrap_weights!r}")
+    if q_bootstrap not in ("expected_sarsa", "max"):
+        raise ValueError(f"q_bootstrap must be 'expected_sarsa' or 'max', got {q_bootstrap!r}")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps != 1:
+        raise ValueError(
+            f"n_steps must be 1, got {n_steps!r}: SU's successor-feature target needs phi(s_k, a_k) at every step "
+            "of an n-step return, which n-step replay does not keep"
+        )
+    if replay_buffer_class is not None and issubclass(replay_buffer_class, NStepReplayBuffer):
+        raise ValueError(
+            f"replay_buffer_class must not be an n-step buffer, got {replay_buffer_class.__name__}: SU's "
+            "successor-feature target needs phi(s_k, a_k) at every step of an n-step return, which it does not keep"
+        )
 
 
 class SU(OffPolicyAlgorithm):
@@ -188,6 +221,7 @@ class SU(OffPolicyAlgorithm):
         replay_buffer_class: type[ReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
+        n_steps: int = 1,
         target_update_interval: int = 1,
         sample_interval: int | None = None,
         resample_on_episode_end: bool = True,
@@ -197,6 +231,10 @@ class SU(OffPolicyAlgorithm):
         n_policy_samples: int = 20,
         policy_noise_scale: float = 0.01,
         posterior_decay: float = 0.0,
+        decay_prior: bool = False,
+        observe_warmup: bool = True,
+        bootstrap_weights: Literal["target", "online"] = "target",
+        q_bootstrap: Literal["expected_sarsa", "max"] = "expected_sarsa",
         reward_loss: str = "mse",
         detach_reward_features: bool = True,
         max_grad_norm: float | None = None,
@@ -233,8 +271,15 @@ class SU(OffPolicyAlgorithm):
             raise ValueError(f"gamma must lie in [0, 1], got {gamma!r}")
         if reward_loss not in ("mse", "huber"):
             raise ValueError(f"reward_loss must be 'mse' or 'huber', got {reward_loss!r}")
-        if not isinstance(detach_reward_features, bool):
-            raise ValueError(f"detach_reward_features must be True or False, got {detach_reward_features!r}")
+        _check_options(
+            detach_reward_features=detach_reward_features,
+            decay_prior=decay_prior,
+            observe_warmup=observe_warmup,
+            bootstrap_weights=bootstrap_weights,
+            q_bootstrap=q_bootstrap,
+            n_steps=n_steps,
+            replay_buffer_class=replay_buffer_class,
+        )
         if isinstance(posterior_decay, bool) or not (
             isinstance(posterior_decay, int | float) and 0.0 <= posterior_decay < 1.0
         ):
@@ -275,6 +320,12 @@ class SU(OffPolicyAlgorithm):
         self.n_policy_samples = n_policy_samples
         self.policy_noise_scale = policy_noise_scale
         self.posterior_decay = posterior_decay
+        self.decay_prior = decay_prior
+        self.observe_warmup = observe_warmup
+        self.bootstrap_weights = bootstrap_weights
+        self.q_bootstrap = q_bootstrap
+        # Weight of the prior in the precision, (1 - posterior_decay)^n after n observations with decay_prior
+        self.prior_weight = 1.0
         self.reward_loss = reward_loss
         self.detach_reward_features = detach_reward_features
         self.max_grad_norm = max_grad_norm
@@ -282,10 +333,14 @@ class SU(OffPolicyAlgorithm):
         self._n_calls = 0
         # Schedule counter, pickled with the model: Thompson draws made, one per environment redrawn
         self.n_thompson_resamples = 0
-        self._action_pairs: list[th.Tensor] = []
+        # Thompson actions that differed from the mean-greedy ones (a device tensor: read when the logs are written)
+        self._disagreements: th.Tensor | None = None
+        self._n_compared = 0
         self._n_action_calls = 0
         # phi(s, a) of the actions just taken, from the acting pass (None after uniformly random actions)
         self._acting_reward_features: th.Tensor | None = None
+        # Whether the actions just taken were the uniformly random warm-up's (before learning_starts)
+        self._warmup_step = False
 
         if _init_setup_model:
             self._setup_model()
@@ -326,7 +381,8 @@ class SU(OffPolicyAlgorithm):
         Before ``learning_starts`` the actions are uniformly random, as in SB3's off-policy warm-up.
         """
         self._acting_reward_features = None
-        if self.num_timesteps < learning_starts:
+        self._warmup_step = self.num_timesteps < learning_starts
+        if self._warmup_step:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         assert self._last_obs is not None, "self._last_obs was not set"
         self._n_action_calls += 1
@@ -337,7 +393,10 @@ class SU(OffPolicyAlgorithm):
                 obs, self.policy.posterior.thompson_noise, compare
             )
         if mean_actions is not None:
-            self._action_pairs.append(actions != mean_actions)  # counted in bulk: no device sync per step
+            # Summed on the device, read when the logs are written: no device sync per step
+            differing = (actions != mean_actions).sum()
+            self._disagreements = differing if self._disagreements is None else self._disagreements + differing
+            self._n_compared += actions.shape[0]
         action = actions.cpu().numpy()
         return action, action
 
@@ -366,8 +425,21 @@ class SU(OffPolicyAlgorithm):
         reward_tensor = th.as_tensor(np.asarray(rewards, dtype=np.float64).reshape(-1), device=self.device)
         stats = self.policy.posterior.statistics()
         # Every earlier observation ages by one step per environment that just stepped
-        stats.decay((1.0 - self.posterior_decay) ** reward_tensor.shape[0])
-        stats.update(reward_features, None, reward_tensor)
+        factor = (1.0 - self.posterior_decay) ** reward_tensor.shape[0]
+        stats.decay(factor)
+        if self.decay_prior:
+            self.prior_weight = max(self.prior_weight * factor, float(np.finfo(np.float64).tiny))
+        # Finiteness is checked when Sigma is refreshed (resample_weights), not here: no device sync per step
+        stats.update(reward_features, None, reward_tensor, check_finite=False)
+
+    def posterior_variances(self) -> tuple[float, float]:
+        """
+        The prior and noise variances of the BLR as they stand: with ``decay_prior`` the prior's precision has decayed
+        with the observations, ``prior_variance / prior_weight``.
+
+        :return: ``(prior_variance, noise_variance)``
+        """
+        return self.prior_variance / self.prior_weight, self.noise_variance
 
     def resample_weights(self, indices: list[int] | None = None) -> None:
         """
@@ -380,17 +452,33 @@ class SU(OffPolicyAlgorithm):
             # Loaded with another number of environments: one Thompson draw per environment
             posterior.thompson_noise = th.zeros(self.n_envs, posterior.features_dim, device=self.device)
             indices = None
-        posterior.refresh(self.prior_variance, self.noise_variance)
+        if not bool(th.isfinite(posterior.gram).all() & th.isfinite(posterior.feature_target).all()):
+            raise blr.NonFiniteStatisticsError(
+                "non-finite features or rewards in the posterior statistics of SU (a NaN or inf reward, or phi)"
+            )
+        posterior.refresh(*self.posterior_variances())
         posterior.resample(indices=indices, covariance_scale=self.covariance_scale)
         self.n_thompson_resamples += self.n_envs if indices is None else len(indices)
 
     def pop_disagreement_rate(self) -> float | None:
         """Fraction of the sampled Thompson actions that differed from the mean-greedy action since the last call."""
-        if not self._action_pairs:
+        if self._disagreements is None or self._n_compared == 0:
             return None
-        rate = th.cat(self._action_pairs).float().mean().item()
-        self._action_pairs = []
+        rate = self._disagreements.item() / self._n_compared
+        self._disagreements, self._n_compared = None, 0
         return rate
+
+    def dump_logs(self) -> None:
+        """SB3's logs, with the Thompson/mean disagreement and the posterior's diagnostics (read here, not per step)."""
+        rate = self.pop_disagreement_rate()
+        if rate is not None:
+            self.logger.record("rollout/thompson_disagreement", rate)
+        posterior = self.policy.posterior
+        share = blr.prior_share(posterior.statistics(), *self.posterior_variances())
+        self.logger.record("posterior/prior_share", share.item())
+        self.logger.record("posterior/n_observations", int(posterior.counts.item()))
+        self.logger.record("posterior/n_resamples", self.n_thompson_resamples)
+        super().dump_logs()
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """
@@ -438,13 +526,17 @@ class SU(OffPolicyAlgorithm):
         weights = self.su_net.reward_weights
         with th.no_grad():
             next_psi = self.su_net_target.successor_features(data.next_observations)
-            target_weights = self.su_net_target.reward_weights
-            next_q = next_psi @ target_weights
+            # The w of the Q target and of pi_hat's means: the target network's, or the online one (the Atari code's)
+            next_weights = (self.su_net if self.bootstrap_weights == "online" else self.su_net_target).reward_weights
+            next_q = next_psi @ next_weights
             next_stds = self.policy_noise_scale * self.policy.posterior.q_std(next_psi).to(next_q.dtype)
             probabilities = thompson_probabilities(next_q, next_stds, self.n_policy_samples)
             successor_targets, q_targets = expected_sarsa_targets(
-                phi_taken.detach(), data.rewards, next_psi, probabilities, target_weights, data.dones, self.gamma
+                phi_taken.detach(), data.rewards, next_psi, probabilities, next_weights, data.dones, self.gamma
             )
+            if self.q_bootstrap == "max":
+                # The tabular code's Q target: the greedy value at s' (the successor features still follow pi_hat)
+                q_targets = data.rewards + self.gamma * (1 - data.dones) * next_q.amax(dim=1, keepdim=True)
             entropy = -(probabilities * probabilities.clamp_min(1e-12).log()).sum(dim=1).mean()
         if not self.detach_reward_features:
             # The Atari code's phi term with its gradient, so the successor-feature loss trains phi too (adds exactly 0)
@@ -481,8 +573,6 @@ class SU(OffPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfSU:
-        if self.policy.posterior.n_samples != self.n_envs:
-            self.resample_weights()
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
@@ -492,6 +582,26 @@ class SU(OffPolicyAlgorithm):
             progress_bar=progress_bar,
         )
 
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        """
+        SB3's set-up, and a fresh Thompson draw for every environment when it resets them (``reset_num_timesteps`` or
+        no last observation, as after ``load``) after steps were taken on the current draws, so that no episode starts
+        on the rest of a draw; also when the number of environments changed.
+        """
+        resets_envs = reset_num_timesteps or self._last_obs is None
+        redraw = (resets_envs and self.num_timesteps > 0) or self.policy.posterior.n_samples != self.n_envs
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if redraw:
+            self.resample_weights()
+        return result
+
     def _excluded_save_params(self) -> list[str]:
         return [
             *super()._excluded_save_params(),
@@ -499,7 +609,7 @@ class SU(OffPolicyAlgorithm):
             "su_net_target",
             "q_net",
             "q_net_target",
-            "_action_pairs",
+            "_disagreements",
             "_acting_reward_features",
         ]
 
@@ -514,7 +624,8 @@ class SUPosteriorCallback(BaseCallback):
     Thompson noise of every environment if ``model.sample_interval`` was crossed, else (with
     ``model.resample_on_episode_end``) of each environment whose episode just ended. It runs before the transition is
     stored, when ``model._last_obs`` is still s, and before a draw, so the draw after the last step of an episode
-    already knows that step's reward. Logs the Thompson/mean disagreement and the prior's share of the precision.
+    already knows that step's reward. With ``model.observe_warmup`` off, the steps of the uniformly random warm-up
+    (before ``learning_starts``) are not observed.
     """
 
     model: SU
@@ -522,9 +633,10 @@ class SUPosteriorCallback(BaseCallback):
     def _on_step(self) -> bool:
         model = self.model
         assert model._last_obs is not None
-        model.observe_rewards(
-            model._last_obs, self.locals["buffer_actions"], self.locals["rewards"], model._acting_reward_features
-        )
+        if model.observe_warmup or not model._warmup_step:
+            model.observe_rewards(
+                model._last_obs, self.locals["buffer_actions"], self.locals["rewards"], model._acting_reward_features
+            )
         if model.sample_interval is not None and crossed_multiple(self.num_timesteps, model.n_envs, model.sample_interval):
             model.resample_weights()
         elif model.resample_on_episode_end:
@@ -532,13 +644,3 @@ class SUPosteriorCallback(BaseCallback):
             if ended.size > 0:
                 model.resample_weights(indices=ended.tolist())
         return True
-
-    def _on_rollout_end(self) -> None:
-        rate = self.model.pop_disagreement_rate()
-        if rate is not None:
-            self.logger.record("rollout/thompson_disagreement", rate)
-        posterior = self.model.policy.posterior
-        share = blr.prior_share(posterior.statistics(), self.model.prior_variance, self.model.noise_variance)
-        self.logger.record("posterior/prior_share", share.item())
-        self.logger.record("posterior/n_observations", int(posterior.counts.item()))
-        self.logger.record("posterior/n_resamples", self.model.n_thompson_resamples)

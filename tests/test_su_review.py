@@ -1,0 +1,260 @@
+"""SU (and BDQN) options and guarantees that follow the authors' code: n-step refusal, bootstrap weights, max target,
+prior decay, warm-up observations, fresh draws at env resets, no per-step host syncs, RLSVI targets from one draw."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.buffers import NStepReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.envs import IdentityEnv
+from torch.nn import functional as F
+
+from sb3_bdqn import BDQN, SU
+from sb3_bdqn.common import blr
+
+SMALL = dict(
+    buffer_size=2_000,
+    batch_size=16,
+    train_freq=4,
+    gradient_steps=1,
+    n_policy_samples=8,
+    policy_kwargs=dict(net_arch=[16], reward_features_dim=8),
+)
+
+
+def small_model(env="CartPole-v1", **kwargs) -> SU:
+    return SU("MlpPolicy", env, **{**SMALL, **kwargs})
+
+
+def test_n_step_replay_is_refused():
+    """SU's successor-feature target needs phi at every step of an n-step return, which n-step replay does not keep."""
+    with pytest.raises(ValueError, match="n_steps"):
+        small_model(n_steps=3)
+    with pytest.raises(ValueError, match="replay_buffer_class"):
+        small_model(replay_buffer_class=NStepReplayBuffer, replay_buffer_kwargs=dict(n_steps=3, gamma=0.99))
+    assert small_model(n_steps=1).n_steps == 1
+
+
+def q_loss_by_hand(model: SU, data, weights: th.Tensor, greedy_max: bool) -> th.Tensor:
+    """SU's Q loss with pi_hat greedy on ``psi_tgt^T weights`` (policy_noise_scale 0: ties split evenly) or a max."""
+    with th.no_grad():
+        rows = th.arange(data.actions.shape[0])
+        psi = model.su_net.successor_features(data.observations)[rows, data.actions.long().reshape(-1)]
+        next_psi = model.su_net_target.successor_features(data.next_observations)
+        next_q = next_psi @ weights
+        if greedy_max:
+            bootstrap = next_q.amax(dim=1, keepdim=True)
+        else:
+            maxima = (
+                next_q >= next_q.amax(dim=1, keepdim=True) - 1e-6 * (1 + next_q.amax(dim=1, keepdim=True).abs())
+            ).double()
+            probabilities = (maxima / maxima.sum(dim=1, keepdim=True)).float()
+            bootstrap = ((probabilities.unsqueeze(-1) * next_psi).sum(dim=1) @ weights).unsqueeze(-1)
+        target = data.rewards + model.gamma * (1 - data.dones) * bootstrap
+        return F.smooth_l1_loss((psi @ model.su_net.reward_weights).unsqueeze(-1), target)
+
+
+def perturbed_model(**kwargs) -> tuple[SU, object]:
+    """A trained model whose online w differs from the target w, and one replay minibatch."""
+    model = small_model(seed=0, learning_starts=0, policy_noise_scale=0.0, target_update_interval=10**6, **kwargs)
+    model.learn(200)
+    with th.no_grad():
+        model.su_net.reward_weights.add_(th.linspace(-1.0, 1.0, 8))
+    assert not th.allclose(model.su_net.reward_weights, model.su_net_target.reward_weights)
+    assert model.replay_buffer is not None
+    return model, model.replay_buffer.sample(64)
+
+
+@pytest.mark.parametrize("bootstrap_weights", ["target", "online"])
+def test_bootstrap_weights(bootstrap_weights):
+    """The w of the Q target and of pi_hat's means: the target network's (default) or the online one (Atari code)."""
+    model, data = perturbed_model(bootstrap_weights=bootstrap_weights)
+    online, target = model.su_net.reward_weights.detach(), model.su_net_target.reward_weights.detach()
+    chosen, other = (online, target) if bootstrap_weights == "online" else (target, online)
+    with th.no_grad():
+        q_loss = model.losses(data)[2]
+    assert th.allclose(q_loss, q_loss_by_hand(model, data, chosen, greedy_max=False), rtol=1e-5)
+    assert not th.allclose(q_loss, q_loss_by_hand(model, data, other, greedy_max=False), rtol=1e-3)
+
+
+def test_max_q_bootstrap():
+    """q_bootstrap='max': the tabular code's Q target r + gamma (1 - d) max_a' psi(s', a')^T w."""
+    model, data = perturbed_model(q_bootstrap="max", bootstrap_weights="online")
+    online = model.su_net.reward_weights.detach()
+    with th.no_grad():
+        q_loss = model.losses(data)[2]
+    assert th.allclose(q_loss, q_loss_by_hand(model, data, online, greedy_max=True), rtol=1e-5)
+    default, default_data = perturbed_model(bootstrap_weights="online")
+    with th.no_grad():
+        assert th.allclose(default.losses(default_data)[2], q_loss_by_hand(default, default_data, online, greedy_max=False))
+
+
+@pytest.mark.parametrize("bad", [dict(bootstrap_weights="mean"), dict(q_bootstrap="greedy"), dict(decay_prior=1)])
+def test_bad_review_options(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        small_model(**bad)
+    with pytest.raises(ValueError, match="observe_warmup"):
+        small_model(observe_warmup="no")
+
+
+@pytest.mark.parametrize("decay_prior", [False, True])
+def test_prior_decay(decay_prior):
+    """
+    posterior_decay with decay_prior: the precision ``(1 - delta)^n I / s_p^2 + sum (1 - delta)^age phi phi^T / s_n^2``,
+    the prior decaying too (the Atari code's P = I + ... decays as a whole); without, the prior stays ``I / s_p^2``.
+    """
+    decay = 0.01
+    model = small_model(
+        IdentityEnv(4, ep_length=7), posterior_decay=decay, decay_prior=decay_prior, learning_starts=10**6, seed=0
+    )
+    model.learn(60)
+    posterior = model.policy.posterior
+    posterior.refresh(*model.posterior_variances())
+    chol = posterior.precision_cholesky[0]
+    precision = chol @ chol.T
+    data_term = posterior.gram[0] / model.noise_variance
+    prior_weight = (1 - decay) ** 60 if decay_prior else 1.0
+    expected = data_term + prior_weight * th.eye(8, dtype=th.float64) / model.prior_variance
+    th.testing.assert_close(precision, expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("observe_warmup", [True, False])
+def test_warmup_observations(observe_warmup):
+    """observe_warmup=False leaves the phi of the uniformly random warm-up out of Sigma (the Atari code)."""
+    model = small_model(IdentityEnv(4, ep_length=7), learning_starts=50, observe_warmup=observe_warmup, seed=0)
+    model.learn(80)
+    assert int(model.policy.posterior.counts) == (80 if observe_warmup else 30)
+
+
+class RecordNoiseAtStart(BaseCallback):
+    def _on_training_start(self) -> None:
+        self.noise = self.model.policy.posterior.thompson_noise.clone()
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def test_fresh_draw_whenever_the_envs_are_reset(tmp_path):
+    """
+    learn(reset_num_timesteps=True) and a loaded model start new episodes: a fresh Thompson draw, not the rest of a
+    half-used one; learn(reset_num_timesteps=False) continues the episode and its draw.
+    """
+    model = small_model(IdentityEnv(4, ep_length=100), learning_starts=0, seed=0)
+    fresh = model.policy.posterior.thompson_noise.clone()
+    record = RecordNoiseAtStart()
+    model.learn(10, callback=record)
+    assert th.equal(record.noise, fresh)  # a new model uses its first draw (seeded runs unchanged)
+    used = model.policy.posterior.thompson_noise.clone()
+    model.learn(10, callback=record, reset_num_timesteps=False)
+    assert th.equal(record.noise, used)  # same episode, same draw
+    used = model.policy.posterior.thompson_noise.clone()
+    model.learn(10, callback=record, reset_num_timesteps=True)
+    assert not th.equal(record.noise, used)
+    model.save(tmp_path / "model.zip")
+    saved = model.policy.posterior.thompson_noise.clone()
+    loaded = SU.load(tmp_path / "model.zip", env=IdentityEnv(4, ep_length=100))
+    assert th.equal(loaded.policy.posterior.thompson_noise, saved)
+    loaded.learn(10, callback=record, reset_num_timesteps=False)  # a loaded model has no last observation: reset
+    assert not th.equal(record.noise, saved)
+
+
+class SyncCounter:
+    """Counts the tensor methods that wait for the device (``item``, ``tolist``, ``cpu``, ``bool``) while active."""
+
+    METHODS = ("item", "tolist", "cpu", "__bool__")
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.counts = dict.fromkeys(self.METHODS, 0)
+        self.active = False
+        for name in self.METHODS:
+            original = getattr(th.Tensor, name)
+
+            def counted(tensor, *args, _name=name, _original=original, **kwargs):
+                if self.active:
+                    self.counts[_name] += 1
+                return _original(tensor, *args, **kwargs)
+
+            monkeypatch.setattr(th.Tensor, name, counted)
+
+
+def test_su_acting_and_training_make_no_per_step_syncs(monkeypatch):
+    """
+    Per environment step only the actions come back to the host (one ``cpu()``); finiteness of the BLR statistics is
+    checked when Sigma is refreshed (per episode here), the losses are read once per ``train`` call and the logs once
+    per dump: over 400 steps of 100-step episodes with 8 training rounds, a few dozen syncs, not one per step.
+    """
+    model = small_model(IdentityEnv(4, ep_length=100), learning_starts=0, train_freq=50, gradient_steps=3, seed=0)
+    counter = SyncCounter(monkeypatch)
+    counter.active = True
+    model.learn(400, log_interval=1)
+    counter.active = False
+    assert counter.counts["cpu"] <= 400 + 10, counter.counts
+    assert counter.counts["item"] + counter.counts["tolist"] + counter.counts["__bool__"] <= 40, counter.counts
+
+
+def test_su_refresh_refuses_non_finite_statistics():
+    """Non-finite rewards are no longer checked per step: they are caught when Sigma is refreshed."""
+    model = small_model(IdentityEnv(4, ep_length=100), learning_starts=0, seed=0)
+    model.learn(10)
+    model.observe_rewards(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.array([np.nan]))
+    with pytest.raises(blr.NonFiniteStatisticsError, match="posterior"):
+        model.resample_weights()
+
+
+def test_bdqn_train_reads_the_loss_once(monkeypatch):
+    """BDQN's train keeps the per-step losses on the device and reads their mean once."""
+    model = BDQN("MlpPolicy", "CartPole-v1", learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]), seed=0)
+    model.learn(100)
+    counter = SyncCounter(monkeypatch)
+    counter.active = True
+    model.train(gradient_steps=20, batch_size=16)
+    counter.active = False
+    assert counter.counts["item"] + counter.counts["tolist"] <= 1, counter.counts
+    assert counter.counts["__bool__"] <= 1, counter.counts
+
+
+def test_bdqn_sampled_posterior_targets_take_a_hat_from_the_same_draw(monkeypatch):
+    """
+    posterior_target_weights='sample' (RLSVI): the refresh's targets are
+    ``r + gamma (1 - d) [W~^T phi_tgt(x')]_a_hat`` with ``a_hat = argmax_a [W~^T phi(x')]_a``: one draw W~ for both.
+    """
+    model = BDQN(
+        "MlpPolicy",
+        "CartPole-v1",
+        learning_starts=50,
+        batch_size=16,
+        target_update_interval=10**6,
+        posterior_batch_size=64,
+        posterior_target_weights="sample",
+        policy_kwargs=dict(net_arch=[16]),
+        seed=0,
+    )
+    model.learn(300)
+    head = model.policy.blr_head
+    draw = th.randn(1, head.n_actions, head.features_dim, dtype=th.float64)
+    monkeypatch.setattr(blr, "sample_weights", lambda *args, **kwargs: draw)
+    # env 0's acting draw is the opposite: a_hat taken from it would be the other action
+    head.thompson_weights[0] = -draw[0].to(head.thompson_weights.dtype)
+    batches, targets = [], []
+    sample = model.replay_buffer.sample
+
+    def recording_sample(*args, **kwargs):
+        batches.append(sample(*args, **kwargs))
+        return batches[-1]
+
+    update = blr.BLRStatistics.update
+
+    def recording_update(stats, features, actions, values, **kwargs):
+        targets.append(values.clone())
+        return update(stats, features, actions, values, **kwargs)
+
+    monkeypatch.setattr(model.replay_buffer, "sample", recording_sample)
+    monkeypatch.setattr(blr.BLRStatistics, "update", recording_update)
+    model.update_posterior()
+    weights = draw[0].float()
+    with th.no_grad():
+        for data, got in zip(batches, targets, strict=True):
+            a_hat = (model.feature_net(data.next_observations) @ weights.T).argmax(dim=1, keepdim=True)
+            value = th.gather(model.feature_net_target(data.next_observations) @ weights.T, 1, a_hat)
+            expected = data.rewards + model.gamma * (1 - data.dones) * value
+            th.testing.assert_close(got, expected)
