@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import runpy
@@ -180,6 +181,9 @@ def test_ray_backend_matches_local_and_resumes(tmp_path: Path) -> None:
     assert list(on_ray["status"]) == ["done", "done (skipped)"]
     assert seed_0.finished and not seed_0.staging_dir.exists()
     assert (seed_1.run_dir / "0.monitor.csv").stat().st_mtime_ns == mtime
+    # The Ray task's training process ran at this process's priority (Ray's workers default to niceness 15)
+    assert json.loads((seed_0.run_dir / benchmark.MARKER).read_text())["niceness"] == os.nice(0)
+    assert "RAY_worker_niceness" not in os.environ  # set only while the local Ray starts
     # same command, same seed: the same results as the local backend (wall clock and folders aside)
     columns = [column for column in benchmark.RESULT_COLUMNS if column not in ("wall_clock_s", "status", "run_dir")]
     pd.testing.assert_frame_equal(on_ray[columns].iloc[:1], on_local[columns])

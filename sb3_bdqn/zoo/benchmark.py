@@ -45,8 +45,9 @@ import subprocess
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -376,7 +377,9 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
         if item.name != run.algo or any(item.iterdir()):  # the zoo's emptied <algo>/ folder stays behind
             item.rename(run.run_dir / item.name)
     shutil.rmtree(run.staging_dir)
-    (run.run_dir / MARKER).write_text(json.dumps(dict(wall_clock_s=wall_clock, command=command), indent=2))
+    # The scheduling priority the training process ran at (a Ray worker's niceness is inherited): timings need it
+    marker = dict(wall_clock_s=wall_clock, niceness=os.nice(0), command=command)
+    (run.run_dir / MARKER).write_text(json.dumps(marker, indent=2))
     return {**run_metrics(run), "wall_clock_s": wall_clock, "status": "done"}
 
 
@@ -432,7 +435,11 @@ def run_ray(
         # The local workers import sb3_bdqn to run `execute`: give them this checkout when it is not installed
         pythonpath = source_pythonpath()
         runtime_env = {"env_vars": {"PYTHONPATH": pythonpath}} if pythonpath is not None else None
-        ray.init(num_cpus=num_cpus, runtime_env=runtime_env, include_dashboard=False, log_to_driver=False)
+        # Ray starts its workers at niceness 15 (its `worker_niceness`), and the training process inherits it: next to
+        # any busy process at niceness 0 it then gets a few percent of a core. The raylet reads the setting from its
+        # environment when ray.init starts it; a value set by the user is kept.
+        with _environment(RAY_worker_niceness=os.environ.get("RAY_worker_niceness", "0")):
+            ray.init(num_cpus=num_cpus, runtime_env=runtime_env, include_dashboard=False, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=num_threads, max_retries=0)(execute)
         pending = {task.remote(run, num_threads, list(zoo_args)): index for index, run in enumerate(runs)}
@@ -446,6 +453,21 @@ def run_ray(
             on_row(index, row)
     finally:
         ray.shutdown()
+
+
+@contextmanager
+def _environment(**variables: str) -> Iterator[None]:
+    """Set environment variables for the duration of the block, then restore the previous values."""
+    previous = {name: os.environ.get(name) for name in variables}
+    os.environ.update(variables)
+    try:
+        yield
+    finally:
+        for name, value in previous.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 # ----------------------------------------------------------------------------------------------------------------------
