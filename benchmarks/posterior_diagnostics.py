@@ -1,5 +1,5 @@
 """
-Inspect a trained BDQN model's posterior and how it acts (the figures of docs/results.md, MinAtar section).
+Inspect a trained BDQN model's posterior and how it acts (the figures of docs/guide/tuning.md).
 
 Prints, per action, the prior's share of the posterior precision trace (``posterior/prior_share``) and the norm of
 the posterior mean; then plays ``--episodes`` episodes greedily on the posterior mean and on Thompson draws

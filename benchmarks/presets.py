@@ -1,5 +1,5 @@
 """
-Build the preset table of docs/presets.md from rl-zoo logs.
+Build the preset tables of docs/results/minatar_control.md from rl-zoo logs.
 
 Reads every run under ``LOG_FOLDER/<algo>/<env>_<id>/`` written by ``train.py`` (see benchmarks/run_presets.sh):
 ``evaluations.npz`` (EvalCallback: the last evaluation is the final one), ``<env>/args.yml`` (seed, budget),

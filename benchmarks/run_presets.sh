@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Train the preset comparison of docs/presets.md: BDQN (hyperparams/bdqn.yml) vs DQN (the zoo's dqn.yml, or the
+# Train the preset comparison of docs/results/minatar_control.md: BDQN (hyperparams/bdqn.yml) vs DQN (the zoo's dqn.yml, or the
 # project's hyperparams/dqn.yml for MinAtar), 3 seeds each, one process at a time, one torch thread.
 # Usage: benchmarks/run_presets.sh [ALGOS] [ENVS] [SEEDS]
 #   e.g. benchmarks/run_presets.sh "bdqn dqn" "CartPole-v1 Acrobot-v1" "0 1 2"

@@ -1,7 +1,7 @@
 """
 One SU run on Deep Sea with SU's defaults (the authors' tabular settings) and optional overrides, printing the mean
 and max diagonal depth and the treasures per 500 episodes, then one JSON line with bsuite's solve episodes.
-The quick probe behind the settings choices in docs/results.md (the sweep itself is benchmarks/results/deepsea_su).
+The quick probe behind the settings choices in docs/misc/experiments.md (the sweep itself is benchmarks/results/deepsea_su).
 
     python benchmarks/su_deepsea_probe.py --size 40 --seed 100 --episodes 3000 policy_noise_scale=0.1
 

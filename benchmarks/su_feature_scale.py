@@ -4,7 +4,7 @@ overrides, printing every ``--every`` steps the scales that SU's model leaves fr
 ``phi -> c phi, w -> w / c``, and psi and the BLR's ``Sigma`` follow phi's scale. On 256 replay samples: mean
 norms of phi(s, a), psi(s, a) and of w, mean Q and the mean gap between the best and worst action, the posterior
 std of Q, and the mean training return of the last 100 episodes. The probe behind ``normalize_reward_features`` in
-the MinAtar / Atari presets (docs/results.md).
+the MinAtar / Atari presets (docs/guide/tuning.md).
 
     python benchmarks/su_feature_scale.py --env MinAtar/Breakout-v1 --seed 100 -n 150000
     python benchmarks/su_feature_scale.py --env MinAtar/Breakout-v1 --seed 100 -n 150000 \

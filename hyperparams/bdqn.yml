@@ -73,7 +73,7 @@ atari:
 # Small control tasks: the zoo's DQN preset budget, periods scaled to the task with the paper's ratios
 # T_sample = T_target / 10, T_bayes = B = 10 * T_target; Adam as in the zoo's DQN presets.
 CartPole-v1:
-  # Tuned on seeds 100-104, measured on seeds 0-4: docs/presets.md (CartPole-v1 preset), benchmarks/results/cartpole_preset.
+  # Tuned on seeds 100-104, measured on seeds 0-4: docs/results/minatar_control.md (CartPole-v1 preset), benchmarks/results/cartpole_preset.
   # Budget: twice the zoo DQN's 5e4: at train_freq 4 / 1 gradient step this is 25k gradient steps, the zoo DQN's
   # number at 5e4 (train_freq 256, gradient_steps 128); at 5e4 BDQN first reached 500 at 70-100% of the run.
   n_timesteps: !!float 1e5
@@ -104,16 +104,16 @@ CartPole-v1:
   # B: the whole replay (up to 1e5), not the paper's 10 * T_target = 5000. With B = 5000 the preset solved 5/5 tuning
   # seeds but 3/5 held-out ones, its late evaluations alternating 500 and ~300 (cart drift); refitting a solved
   # model's posterior (torso frozen) from 5000 transitions dropped its greedy return 500 -> 33-146 in 4 of 4 refits,
-  # from 60000 in none. B = 1e5: 5/5 tuning seeds (docs/presets.md); each refresh costs ~1-3 s at the end.
+  # from 60000 in none. B = 1e5: 5/5 tuning seeds (docs/misc/experiments.md); each refresh costs ~1-3 s at the end.
   posterior_batch_size: 100000
-  # Paper Sec. VI-c; posterior/prior_share stays under 0.002 here (README "Tuning prior_variance": well under 0.1).
+  # Paper Sec. VI-c; posterior/prior_share stays under 0.002 here (docs/guide/tuning.md: well under 0.1).
   prior_variance: 0.001
   # Paper Sec. VI-c.
   noise_variance: 1.0
   # SB3 DQN's smooth L1 loss, as the zoo DQN it is compared with (paper: squared error).
   loss: huber
   # The code's choice: the paper's "sample" made the posterior-mean evaluation unstable on Acrobot and collapsed
-  # the features on DeepSea (docs/presets.md, docs/results.md)
+  # the features on DeepSea (docs/misc/experiments.md)
   loss_weights: mean
 
 Acrobot-v1:
@@ -134,7 +134,7 @@ Acrobot-v1:
   prior_variance: 0.001
   noise_variance: 1.0
   loss: huber
-  # Measured (docs/presets.md): "sample" (paper) made the posterior-mean evaluation unstable; "mean" (code) fixed it
+  # Measured (docs/misc/experiments.md): "sample" (paper) made the posterior-mean evaluation unstable; "mean" (code) fixed it
   loss_weights: mean
 
 # MinAtar (Young & Tian 2019): the MinAtar DQN network and replay settings of hyperparams/dqn.yml
@@ -164,7 +164,7 @@ MinAtar/Breakout-v1: &minatar-bdqn
   posterior_batch_size: 10000
   # Not the paper's 0.001: with d = 128 small ReLU features and B = 10k, the prior held 83-92% of the
   # precision trace (posterior/prior_share), the means were shrunk to ~0 and the most-taken action won
-  # (Breakout: no-op 100% of greedy steps, eval 0.4 at 1e5). Prior 1: 3.4 at 1e5, 7.3 at 5e5 (docs/results.md).
+  # (Breakout: no-op 100% of greedy steps, eval 0.4 at 1e5). Prior 1: 3.4 at 1e5, 7.3 at 5e5 (docs/guide/tuning.md).
   prior_variance: 1.0
   noise_variance: 1.0
   loss: huber
@@ -182,7 +182,7 @@ MinAtar/Freeway-v1:
 MinAtar/Seaquest-v1:
   <<: *minatar-bdqn
 
-# DeepSea (sb3_bdqn.envs): the setting of the DeepSea study (docs/results.md, benchmarks/hyperparams/bdqn.yml):
+# DeepSea (sb3_bdqn.envs): the setting of the DeepSea study (docs/results/deepsea.md, benchmarks/hyperparams/bdqn.yml):
 # one Thompson draw per episode, a refresh every 100 steps, prior variance 1 and "mean" (no feature collapse).
 DeepSea-v0:
   n_timesteps: !!float 2e4

@@ -105,10 +105,10 @@ Acrobot-v1:
 #   epsilon      1 -> 0.1 linearly over the first 100k of 5M steps (2%); here over the first 10% of the budget
 #                (exploration_fraction 0.1, the zoo's Atari value) since the budget is short
 #   train every step in the paper; here train_freq 4 / gradient_steps 1 (4x fewer updates) so that a run
-#   fits this 2-core CPU (see docs/presets.md); set train_freq: 1 for the paper's update ratio.
+#   fits this 2-core CPU (see docs/results/minatar_control.md); set train_freq: 1 for the paper's update ratio.
 #   observations (10, 10, C) bool -> sb3_bdqn.common.wrappers.MinAtarWrapper: (C, 10, 10) uint8 in {0, 1}
 #   (SB3 then casts to float without /255; no VecTransposeImage).
-# n_timesteps is the budget measured in docs/presets.md (the paper runs 5e6 frames: use -n 5000000 and
+# n_timesteps is the budget of the early-learning comparison (docs/misc/experiments.md) (the paper runs 5e6 frames: use -n 5000000 and
 # -params exploration_fraction:0.02 train_freq:1 to reproduce the paper's schedule).
 MinAtar/Breakout-v1: &minatar-dqn
   env_wrapper: sb3_bdqn.common.wrappers.MinAtarWrapper

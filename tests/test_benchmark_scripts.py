@@ -1,4 +1,4 @@
-"""Smoke tests of the shipped probe scripts under benchmarks/ (so that the commands docs/results.md quotes still run)."""
+"""Smoke tests of the shipped probe scripts under benchmarks/ (so that the commands the documentation quotes still run)."""
 
 import subprocess
 import sys

@@ -185,7 +185,7 @@ def test_optimize_bdqn_and_trial_id(tmp_path, train_in_process):
 
 
 def test_optuna_workers_share_one_sqlite_study(tmp_path):
-    # Tuning across machines: every worker runs the same command against one Optuna storage (README, "Tuning")
+    # Tuning across machines: every worker runs the same command against one Optuna storage (docs/guide/scaling.md)
     optuna = pytest.importorskip("optuna")
     storage = f"sqlite:///{tmp_path / 'study.db'}"
     # Create the study once before the workers start, as Optuna's maintainers advise (optuna/optuna#1092): two

@@ -1,6 +1,6 @@
 # DeepSea presets for the comparison harness (python -m sb3_bdqn.zoo.benchmark --conf-dir benchmarks/hyperparams).
 # Same torso (MLP [64, 64], ReLU), optimiser (Adam 1e-3), replay, batch and target settings as dqn.yml / ddqn.yml;
-# Thompson sampling on the BLR head replaces epsilon-greedy. Choices for DeepSea (see docs/results.md, sensitivity):
+# Thompson sampling on the BLR head replaces epsilon-greedy. Choices for DeepSea (see docs/misc/experiments.md):
 DeepSea-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
