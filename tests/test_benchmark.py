@@ -125,7 +125,7 @@ def test_miniature_sweep_from_a_source_checkout_and_zoo_plots(
     assert "| bdqn | 2 | 300 |" in summary and "| dqn | 2 | 300 |" in summary
     assert "episodes to solve @0.8" in summary
 
-    # The zoo's plotting scripts find the runs (README, "Comparisons")
+    # The zoo's plotting scripts find the runs (docs/guide/rl_zoo.md, "Sweeps and plots")
     zoo_plot("all_plots", "-a", "bdqn", "dqn", "-e", "DeepSea-v0_size5", "-f", "logs", "--no-display", "-o", "plots",
              "--no-million", cwd=out, monkeypatch=monkeypatch)  # fmt: skip
     table = capsys.readouterr().out

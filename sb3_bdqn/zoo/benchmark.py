@@ -22,8 +22,8 @@ Layout of ``OUT`` (the zoo's own, so that ``python -m rl_zoo3.plots.all_plots -f
   seeds with rliable's stratified-bootstrap 95% CIs: numbers the zoo's plotting scripts only draw).
 
 Learning curves, bootstrap bands and rliable's aggregate plots come from the zoo's plotting scripts on ``OUT/logs``
-(README, "Comparisons"). ``--backend ray`` runs the training processes as Ray tasks (a local Ray, or a cluster at
-``--ray-address`` whose nodes share ``OUT``'s filesystem).
+(documentation: guide/rl_zoo, "Sweeps and plots"). ``--backend ray`` runs the training processes as Ray tasks (a local
+Ray, or a cluster at ``--ray-address`` whose nodes share ``OUT``'s filesystem).
 
 Example (DeepSea presets of ``benchmarks/hyperparams``, 3 seeds, 2 sizes)::
 
@@ -539,7 +539,7 @@ def write_summary(rows: Sequence[dict[str, Any]], envs: Sequence[EnvSpec], path:
     lines = ["# Benchmark summary", ""]
     lines += [f"{len(data)} finished runs. IQM = interquartile mean over seeds; [a, b] = 95% stratified-bootstrap CI"]
     lines += [f"(rliable, {reps} resamples). Training return: mean over the last 10% of training episodes."]
-    lines += ["Curves and aggregate plots: the zoo's plotting scripts on logs/ (README, Comparisons).", ""]
+    lines += ["Curves and aggregate plots: the zoo's plotting scripts on logs/ (docs: guide/rl_zoo, Sweeps and plots).", ""]
     metrics = (("final_eval_mean", "final eval return"), ("train_return_last10pct", "training return (last 10%)"))
     for env in envs:
         table = data[data["env"] == env.label]
