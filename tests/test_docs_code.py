@@ -3,13 +3,13 @@ Every code block of README.md and docs/**/*.md runs (Python) or names something 
 
 - ```python blocks run in-process, each in a fresh namespace and a temporary working directory, at a miniature
   budget: ``learn()`` is capped at :data:`LEARN_CAP` steps (and :data:`GRADIENT_STEPS_CAP` gradient steps per
-  round), evaluations at :data:`EVAL_EPISODES_CAP` episodes and
-  replay buffers at :data:`BUFFER_CAP` transitions. Blocks must be self-contained (imports included); one that needs a
-  GPU should say ``device="auto"``.
+  round), evaluations at :data:`EVAL_EPISODES_CAP` episodes and replay buffers at :data:`BUFFER_CAP` transitions.
+  Blocks must be self-contained (imports included); one that needs a GPU should say ``device="auto"``.
 - ```bash / ```shell blocks: each ``sb3-bdqn-train`` / ``python train.py`` / ``sb3-bdqn-enjoy`` / ``python -m ...`` /
-  ``python <file>.py`` / ``bash <file>`` / ``make <target>`` command must refer to a console script, module, file or
-  target that exists; the project's and the zoo's command-line parsers must accept its flags (the parser is run and
-  stopped right after parsing), and a train command's ``--algo`` / ``--env`` must have a preset.
+  ``python <file>.py`` / ``bash <file>`` / ``<path>/<script>`` / ``make <target>`` / ``pip install .[extras]`` /
+  ``python -c`` command must refer to a console script, module, file, target, extra or importable name that exists;
+  the project's and the zoo's command-line parsers must accept its flags (the parser is run and stopped right after
+  parsing), and a train command's ``--algo`` / ``--env`` must have a preset.
 
 Test ids are ``<file>:<line>`` of the block's opening fence; failures name the line of the command.
 """
@@ -17,6 +17,7 @@ Test ids are ``<file>:<line>`` of the block's opening fence; failures name the l
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib.util
 import inspect
 import re
@@ -24,6 +25,7 @@ import runpy
 import shlex
 import signal
 import sys
+import threading
 import traceback
 import warnings
 from collections.abc import Callable, Iterator
@@ -202,13 +204,27 @@ def block_traceback(block: Block) -> str:
     return "\n".join(lines)
 
 
+#: Atari ids: gymnasium knows them only after ``import ale_py``
+ATARI_ID = re.compile(r"\b\w+NoFrameskip-v[04]\b|\bALE/\w+")
+
+
 @pytest.mark.parametrize("block", PYTHON_BLOCKS, ids=lambda block: block.id)
 def test_python_block_runs(block: Block, miniature_budget, tmp_path, monkeypatch, capsys):
+    atari = ATARI_ID.search(block.source)
+    if atari and not re.search(r"^\s*(import ale_py|from ale_py import)", block.source, flags=re.MULTILINE):
+        # In this process another test may have imported ale_py already; a reader's fresh interpreter has not
+        pytest.fail(
+            f"{block.id}: the block uses the Atari id {atari[0]!r} but does not `import ale_py` (gymnasium only knows "
+            "the ALE's ids after it: `import ale_py; gym.register_envs(ale_py)`)",
+            pytrace=False,
+        )
     monkeypatch.chdir(tmp_path)  # files the block saves land in tmp_path
     code = compile(block.source, block.id, "exec")
     namespace: dict[str, Any] = {"__name__": "__main__"}
-    previous = signal.signal(signal.SIGALRM, _raise_timeout)
-    signal.alarm(BLOCK_TIMEOUT)
+    timed = threading.current_thread() is threading.main_thread()  # signals only reach the main thread
+    if timed:
+        previous = signal.signal(signal.SIGALRM, _raise_timeout)
+        signal.alarm(BLOCK_TIMEOUT)
     try:
         exec(code, namespace)
     except Exception as error:
@@ -220,8 +236,9 @@ def test_python_block_runs(block: Block, miniature_budget, tmp_path, monkeypatch
             pytrace=False,
         )
     finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
+        if timed:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, previous)
 
 
 # ---------------------------------------------------------------------------------------------------------------------
@@ -355,9 +372,26 @@ def project_file(word: str) -> Path:
     return path if path.is_absolute() else ROOT / path
 
 
+def check_imports(code: str) -> None:
+    """Run only the import statements of ``code`` (``python -c``): the modules and names it imports must exist."""
+    try:
+        tree = ast.parse(code)
+    except SyntaxError as error:
+        raise AssertionError(f"python -c: invalid Python ({error})") from None
+    imports: list[ast.stmt] = [node for node in ast.walk(tree) if isinstance(node, ast.Import | ast.ImportFrom)]
+    try:
+        exec(compile(ast.Module(body=imports, type_ignores=[]), "<python -c>", "exec"), {})
+    except ImportError as error:
+        raise AssertionError(f"python -c: {error}") from None
+
+
 def check_python(args: list[str], monkeypatch) -> None:
-    """``python -m module ...`` or ``python file.py ...``."""
-    if not args or args[0] in ("-c", "-"):
+    """``python -m module ...``, ``python file.py ...`` or ``python -c code``."""
+    if not args or args[0] == "-":
+        return
+    if args[0] == "-c":
+        assert len(args) > 1, "python -c without code"
+        check_imports(args[1])
         return
     if args[0] == "-m":
         assert len(args) > 1, "python -m without a module"
@@ -405,6 +439,18 @@ def make_targets() -> set[str]:
     return set(re.findall(r"^([A-Za-z0-9_.-]+)\s*:(?!=)", makefile.read_text(), flags=re.MULTILINE))
 
 
+def check_pip_extras(args: list[str]) -> None:
+    """``pip install [-e] .[extra,...]``: the package must declare those extras."""
+    import tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"].get("optional-dependencies", {})
+    for arg in args:
+        match = re.fullmatch(r"(?:\.|sb3[-_]bdqn)\[([\w,\s-]+)\]", arg)
+        if match:
+            missing = sorted({extra.strip() for extra in match[1].split(",")} - set(extras))
+            assert not missing, f"pyproject.toml declares no extra {', '.join(missing)} (it has {', '.join(extras)})"
+
+
 def check_command(words: list[str], monkeypatch) -> bool:
     """
     Check one command; return False for commands this test does not know (left alone).
@@ -423,6 +469,10 @@ def check_command(words: list[str], monkeypatch) -> bool:
     elif program in ("bash", "sh") and args and not args[0].startswith("-"):
         path = project_file(args[0])
         assert path.is_file(), f"{args[0]} does not exist (relative to the repository root)"
+    elif "/" in words[0] and not Path(words[0]).is_absolute():  # a script run by its path
+        assert project_file(words[0]).is_file(), f"{words[0]} does not exist (relative to the repository root)"
+    elif program in ("pip", "pip3") and args[:1] == ["install"]:
+        check_pip_extras(args[1:])
     elif program == "make":
         targets = [arg for arg in args if not arg.startswith("-") and "=" not in arg]
         missing = sorted(set(targets) - make_targets())
@@ -512,6 +562,8 @@ def test_shell_checks_catch_what_does_not_exist(monkeypatch):
     monkeypatch.chdir(ROOT)
     assert check_command(["sb3-bdqn-train", "--algo", "bdqn", "--env", "CartPole-v1", "-n", "1000"], monkeypatch)
     assert not check_command(["optuna", "create-study"], monkeypatch)
+    assert check_command(["pip", "install", "-e", ".[zoo,test]"], monkeypatch)
+    assert check_command(["python", "-c", "from sb3_bdqn import BDQN; raise SystemExit('not run')"], monkeypatch)
     for words, message in [
         (["sb3-bdqn-train", "--algo", "bdqn", "--env", "CartPole-v1", "--no-such-flag"], "refused"),
         (["sb3-bdqn-train", "--algo", "su", "--env", "NoSuchEnv-v0"], "not a registered"),
@@ -526,6 +578,9 @@ def test_shell_checks_catch_what_does_not_exist(monkeypatch):
         (["python", "-m", "sb3_bdqn.zoo.no_such_module"], "no module"),
         (["python", "-m", "sb3_bdqn.zoo.benchmark", "--algos", "bdqn", "--no-such-flag"], "refused"),
         (["make", "no-such-target"], "no target"),
+        (["benchmarks/no_such_script.sh"], "does not exist"),
+        (["pip", "install", "-e", ".[zoo,no-such-extra]"], "no extra no-such-extra"),
+        (["python", "-c", "from sb3_bdqn import NoSuchAlgorithm; NoSuchAlgorithm()"], "cannot import name"),
     ]:
         with pytest.raises(AssertionError, match=message):
             check_command(words, monkeypatch)
