@@ -120,6 +120,7 @@ def main() -> None:
 
     # A few observations of one episode, to compare the Q-values before and after loading
     env = gym.make(ENV_ID)
+    env.action_space.seed(args.seed)
     observations = [env.reset(seed=args.seed)[0]]
     for _ in range(4):
         observations.append(env.step(env.action_space.sample())[0])

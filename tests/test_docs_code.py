@@ -497,6 +497,35 @@ def test_shell_block_commands_exist(block: Block, monkeypatch, tmp_path, capsys)
         pytest.fail("\n".join(failures) + (f"\n--- parser output ---\n{detail}" if detail else ""), pytrace=False)
 
 
+#: Docstring lines that are commands (the example scripts show how to run them)
+DOCSTRING_COMMAND = re.compile(r"^\s*(python3? |sb3-bdqn-|bash |make )")
+
+
+def docstring_commands(path: Path) -> Iterator[Command]:
+    """The command lines of a script's module docstring, with their line in the file."""
+    tree = ast.parse(path.read_text())
+    first = tree.body[0] if tree.body else None
+    if not (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str)):
+        return
+    for offset, line in enumerate(first.value.value.splitlines()):
+        if DOCSTRING_COMMAND.match(line):
+            yield from shell_commands(Block(str(path.relative_to(ROOT)), first.lineno + offset - 1, "bash", line + "\n"))
+
+
+@pytest.mark.parametrize("script", sorted((ROOT / "examples").glob("*.py")), ids=lambda path: path.name)
+def test_example_docstring_commands_exist(script: Path, monkeypatch, capsys):
+    monkeypatch.chdir(ROOT)
+    failures = []
+    for command in docstring_commands(script):
+        try:
+            check_command(command.words, monkeypatch)
+        except AssertionError as error:
+            failures.append(f"examples/{script.name}:{command.line}: `{shlex.join(command.words)}`: {error}")
+    if failures:
+        detail = "\n".join(line for line in capsys.readouterr().err.splitlines() if line.strip())[-3000:]
+        pytest.fail("\n".join(failures) + (f"\n--- parser output ---\n{detail}" if detail else ""), pytrace=False)
+
+
 # ---------------------------------------------------------------------------------------------------------------------
 # The harness itself
 
