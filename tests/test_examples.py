@@ -83,8 +83,8 @@ EXAMPLES = ROOT / "examples"
 MINIATURE_RUNS: dict[str, tuple[list[str], str]] = {
     "compare_dqn.py": (["--algos", "bdqn", "--n-timesteps", "300", "--eval-episodes", "1"], "evaluation return"),
     "deep_sea_exploration.py": (["--size", "4", "--episodes", "10"], "treasures in 10 episodes"),
-    "custom_env_vecenv.py": (["--timesteps", "400", "--length", "4", "--eval-episodes", "1"], "evaluation return"),
-    "save_load_enjoy.py": (["--timesteps", "300", "--episodes", "1", "--save-dir", "models"], "identical: True"),
+    "custom_env_vecenv.py": (["--timesteps", "1200", "--length", "4", "--eval-episodes", "1"], "evaluation return"),
+    "save_load_enjoy.py": (["--timesteps", "1100", "--episodes", "1", "--save-dir", "models"], "identical: True"),
     "atari_gpu.py": (
         # Breakout: short random games, so that the evaluation game ends quickly
         [
