@@ -7,7 +7,7 @@ Small gaps next to the draws' noise would mean Thompson sampling acts nearly at 
 DQN's models mean they are the task's, not the algorithm's. The greedy returns of these fresh episodes also show how
 noisy a 10-episode evaluation is.
 
-    python benchmarks/action_gaps.py --out benchmarks/results/no_regression --env MinAtar/SpaceInvaders-v1
+    python benchmarks/action_gaps.py --out benchmarks/results/minatar_control --env MinAtar/SpaceInvaders-v1
 """
 
 import argparse

@@ -3,7 +3,7 @@ IQM across environments of a benchmark sweep's final evaluations (``python -m sb
 rliable aggregates Atari games: each environment's scores min-max normalised over all runs of that environment,
 then the IQM over every (seed, environment) score of an algorithm, with a 95% stratified-bootstrap CI.
 
-    python benchmarks/aggregate_iqm.py --out benchmarks/results/no_regression \
+    python benchmarks/aggregate_iqm.py --out benchmarks/results/minatar_control \
         --envs MinAtar/Breakout-v1 MinAtar/SpaceInvaders-v1 MinAtar/Asterix-v1
 """
 

@@ -3,7 +3,7 @@ Final evaluation returns of a sweep, per environment and algorithm: one panel pe
 thick line and each seed's final evaluation as a dot. Reads the harness's ``results.csv`` (``python -m sb3_bdqn.zoo.benchmark
 ... --out OUT``); the figure of the documentation's MinAtar and control results::
 
-    python benchmarks/final_scores.py benchmarks/results/no_regression --algos su bdqn dqn \\
+    python benchmarks/final_scores.py benchmarks/results/minatar_control --algos su bdqn dqn \\
         --png docs/img/final_scores_minatar_control.png
 """
 

@@ -15,8 +15,8 @@ OMP_NUM_THREADS=1 "$PY" -m sb3_bdqn.zoo.benchmark --algos su --envs "${ENVS[@]}"
   --eval-episodes 2 --out "$OUT" --analyze-only > /dev/null
 OMP_NUM_THREADS=1 "$PY" benchmarks/deepsea_scaling.py "$OUT" --png docs/img/deepsea_su_scaling.png --text "$OUT/scaling.md"
 # With the former SU sweep (10,000-transition replay, benchmarks/results/deepsea_su_replay10k) and the BDQN /
-# RLSVI-BDQN / DQN runs of benchmarks/results/deepsea_issue8 (N = 10, 20, 30; read only): scaling_all.md and
+# RLSVI-BDQN / DQN runs of benchmarks/results/deepsea_bdqn (N = 10, 20, 30; read only): scaling_all.md and
 # docs/img/deepsea_scaling_all.png
 OMP_NUM_THREADS=1 "$PY" benchmarks/deepsea_scaling.py "$OUT" benchmarks/results/deepsea_su_replay10k \
-  benchmarks/results/deepsea_issue8/paper benchmarks/results/deepsea_issue8/rlsvi --png docs/img/deepsea_scaling_all.png \
+  benchmarks/results/deepsea_bdqn/paper benchmarks/results/deepsea_bdqn/rlsvi --png docs/img/deepsea_scaling_all.png \
   --text "$OUT/scaling_all.md" > /dev/null

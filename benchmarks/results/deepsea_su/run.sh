@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 8, item 4 (SU side): Successor Uncertainties (hyperparams/su.yml DeepSea-v0 = SU's defaults: the authors'
+# Deep Sea, bsuite's sweep: Successor Uncertainties (hyperparams/su.yml DeepSea-v0: the authors'
 # tabular settings, except that the replay keeps every transition)
 # on bsuite's Deep Sea sweep N = 10, 12, ..., 50, seeds 0 1 2, up to 10,000 episodes per run (budget 10,000 N steps).
 # A run stops once solved (sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved): at the first episode that bsuite

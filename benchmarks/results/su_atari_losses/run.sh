@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # SU on MinAtar SpaceInvaders with the Atari code's losses (Huber reward loss, phi trained by the successor-feature
-# loss: reward_loss='huber' detach_reward_features=False), otherwise SU's MinAtar preset, under item 5's protocol
+# loss: reward_loss='huber' detach_reward_features=False), otherwise SU's MinAtar preset, under the MinAtar protocol of ../minatar_control/run.sh
 # (5e5 steps, seeds 0 1 2, evaluated every 5e4 steps over 10 episodes): compare with
-# ../no_regression/summary.md (SU preset, BDQN, DQN). Resumable. Run from the repository root:
+# ../minatar_control/summary.md (SU preset, BDQN, DQN). Resumable. Run from the repository root:
 #   nohup bash benchmarks/results/su_atari_losses/run.sh > benchmarks/results/su_atari_losses/run.log 2>&1 &
 set -euo pipefail
 PY=${PYTHON:-.venv/bin/python}

@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
-# Issue 8, item 5: no regression elsewhere. SU next to BDQN and DQN (presets of hyperparams/{su,bdqn,dqn}.yml and
+# MinAtar and classic control: SU next to BDQN and DQN (presets of hyperparams/{su,bdqn,dqn}.yml and
 # the zoo's DQN presets) at 5e5 steps, seeds 0 1 2, evaluated every 5e4 steps over 10 episodes; the harness's
-# summary.md gives IQM + 95% stratified-bootstrap CIs (rliable). MinAtar first (the issue's IQM target), then the
+# summary.md gives IQM + 95% stratified-bootstrap CIs (rliable). MinAtar first, then the
 # control tasks. ~2.3 ms per SU MinAtar step on this CPU: ~20 min per MinAtar SU run, 45 runs in all, about 8 CPU
-# core-hours, so it spans sessions: resumable (finished runs are skipped, an interrupted run restarts afresh).
+# core-hours, so it is resumable (finished runs are skipped, an interrupted run restarts afresh).
 # Run from the repository root:
-#   nohup bash benchmarks/results/no_regression/run.sh > benchmarks/results/no_regression/run.log 2>&1 &
+#   nohup bash benchmarks/results/minatar_control/run.sh > benchmarks/results/minatar_control/run.log 2>&1 &
 # ALGOS / ENVS narrow it (e.g. ALGOS=su); JOBS (default 2) training processes at a time, one thread each.
 set -euo pipefail
-OUT=benchmarks/results/no_regression
+OUT=benchmarks/results/minatar_control
 PY=${PYTHON:-.venv/bin/python}
 ALGOS=(${ALGOS:-su bdqn dqn})
 ENVS=(${ENVS:-MinAtar/Breakout-v1 MinAtar/SpaceInvaders-v1 MinAtar/Asterix-v1 CartPole-v1 Acrobot-v1})
