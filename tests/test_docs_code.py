@@ -1,5 +1,6 @@
 """
-Every code block of README.md and docs/**/*.md runs (Python) or names something that exists (shell).
+Every code block of README.md and docs/**/*.md (and the ``.. code-block::`` blocks of docs/**/*.rst and of MyST
+```{eval-rst} blocks) runs (Python) or names something that exists (shell).
 
 - ```python blocks run in-process, each in a fresh namespace and a temporary working directory, at a miniature
   budget: ``learn()`` is capped at :data:`LEARN_CAP` steps (and :data:`GRADIENT_STEPS_CAP` gradient steps per
@@ -69,13 +70,40 @@ class Block:
 
 
 def doc_files() -> list[Path]:
-    """README.md and every Markdown page under docs/ (not build outputs or hidden / underscore folders)."""
+    """README.md and every Markdown / reST page under docs/ (not build outputs or hidden / underscore folders)."""
     pages = sorted(
         path
-        for path in (ROOT / "docs").rglob("*.md")
+        for suffix in ("*.md", "*.rst")
+        for path in (ROOT / "docs").rglob(suffix)
         if not any(part.startswith(("_", ".")) for part in path.relative_to(ROOT / "docs").parts)
     )
     return [path for path in [ROOT / "README.md", *pages] if path.is_file()]
+
+
+RST_CODE = re.compile(r"^(?P<indent>\s*)\.\. (?:code-block|code|sourcecode)::\s*(?P<language>\S*)\s*$")
+
+
+def extract_rst_blocks(text: str, path: str, first_line: int = 1) -> Iterator[Block]:
+    """
+    The ``.. code-block:: <language>`` blocks of reST text (a .rst page or a MyST ```{eval-rst} block).
+
+    :param first_line: the file line of the text's first line
+    """
+    lines = text.splitlines()
+    for index, line in enumerate(lines):
+        match = RST_CODE.match(line)
+        if match is None:
+            continue
+        indent = len(match["indent"])
+        body: list[str] = []
+        for following in lines[index + 1 :]:
+            if following.strip() and len(following) - len(following.lstrip()) <= indent:
+                break
+            body.append(following)
+        content = [row for row in body if not re.match(r"^\s*:[\w-]+:", row)] if body else []
+        depth = min((len(row) - len(row.lstrip()) for row in content if row.strip()), default=0)
+        source = "\n".join(row[depth:] for row in content).strip("\n") + "\n"
+        yield Block(path, first_line + index, match["language"].lower(), source)
 
 
 def extract_blocks(text: str, path: str) -> Iterator[Block]:
@@ -123,7 +151,14 @@ def extract_blocks(text: str, path: str) -> Iterator[Block]:
 def all_blocks() -> list[Block]:
     blocks: list[Block] = []
     for file in doc_files():
-        blocks.extend(extract_blocks(file.read_text(encoding="utf-8"), str(file.relative_to(ROOT))))
+        text, path = file.read_text(encoding="utf-8"), str(file.relative_to(ROOT))
+        if file.suffix == ".rst":
+            blocks.extend(extract_rst_blocks(text, path))
+            continue
+        for block in extract_blocks(text, path):
+            blocks.append(block)
+            if block.language == "{eval-rst}":
+                blocks.extend(extract_rst_blocks(block.source, path, first_line=block.line + 1))
     return blocks
 
 
@@ -566,6 +601,30 @@ def test_extract_blocks_reads_myst_pages():
     assert blocks[0].source == "print(1)\n"
     assert blocks[3].source == "x = 2\n"
     assert blocks[4].source == "make test\n"
+
+
+def test_extract_rst_blocks():
+    page = "\n".join(
+        [
+            "Title",  # 1
+            "-----",
+            ".. code-block:: python",  # 3
+            "   :caption: example",
+            "",
+            "   import math",
+            "",
+            "   print(math.pi)",
+            "",
+            "After the block.",  # 10
+            "  .. code-block:: bash",  # 11
+            "",
+            "     make test",
+        ]
+    )
+    blocks = list(extract_rst_blocks(page, "page.rst", first_line=1))
+    assert [(block.line, block.language) for block in blocks] == [(3, "python"), (11, "bash")]
+    assert blocks[0].source == "import math\n\nprint(math.pi)\n"
+    assert blocks[1].source == "make test\n"
 
 
 def test_shell_commands_split_lines_and_drop_comments():
