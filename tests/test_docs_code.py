@@ -375,6 +375,12 @@ def run_module(module: str, args: list[str], monkeypatch) -> Callable[[], Any]:
     return run
 
 
+def ensure(condition: bool, message: str) -> None:
+    """``assert`` without pytest's rewriting (whose introspection would bury the message)."""
+    if not condition:
+        raise AssertionError(message)
+
+
 def check_train_preset(namespace: argparse.Namespace) -> None:
     """A train command's ``--algo`` / ``--env`` must have a preset (the project's file, else the zoo's)."""
     import gymnasium as gym
@@ -385,7 +391,7 @@ def check_train_preset(namespace: argparse.Namespace) -> None:
     from sb3_bdqn.zoo.registration import register_envs
 
     register_envs(namespace.env)
-    assert namespace.env in gym.registry, f"--env {namespace.env} is not a registered environment id"
+    ensure(namespace.env in gym.registry, f"--env {namespace.env} is not a registered environment id")
     conf = namespace.conf_file
     if conf is None:
         conf = default_conf_file(namespace.algo, namespace.env) or (
@@ -394,7 +400,7 @@ def check_train_preset(namespace: argparse.Namespace) -> None:
     conf = Path(conf)
     if not conf.is_absolute():
         conf = ROOT / conf
-    assert conf.is_file(), f"the hyperparameter file {conf} does not exist"
+    ensure(conf.is_file(), f"the hyperparameter file {conf} does not exist")
     if conf.suffix in (".yml", ".yaml"):
         try:
             preset_section(yaml.safe_load(conf.read_text()), namespace.env, source=conf)
@@ -425,15 +431,15 @@ def check_python(args: list[str], monkeypatch) -> None:
     if not args or args[0] == "-":
         return
     if args[0] == "-c":
-        assert len(args) > 1, "python -c without code"
+        ensure(len(args) > 1, "python -c without code")
         check_imports(args[1])
         return
     if args[0] == "-m":
-        assert len(args) > 1, "python -m without a module"
+        ensure(len(args) > 1, "python -m without a module")
         module, rest = args[1], args[2:]
         if module in ("pip", "pytest", "venv", "build", "twine", "ruff", "mypy", "sphinx"):
             return
-        assert importlib.util.find_spec(module) is not None, f"no module named {module!r}"
+        ensure(importlib.util.find_spec(module) is not None, f"no module named {module!r}")
         if module == "sb3_bdqn.zoo.train":
             check_train(rest, monkeypatch)
             return
@@ -443,7 +449,7 @@ def check_python(args: list[str], monkeypatch) -> None:
             parse_only(run_module(module, rest, monkeypatch), monkeypatch)
         return
     path = project_file(args[0])
-    assert path.is_file(), f"{args[0]} does not exist (relative to the repository root)"
+    ensure(path.is_file(), f"{args[0]} does not exist (relative to the repository root)")
     name = path.relative_to(ROOT).as_posix() if path.is_relative_to(ROOT) else str(path)
     if name == "train.py":
         check_train(args[1:], monkeypatch)
@@ -483,7 +489,7 @@ def check_pip_extras(args: list[str]) -> None:
         match = re.fullmatch(r"(?:\.|sb3[-_]bdqn)\[([\w,\s-]+)\]", arg)
         if match:
             missing = sorted({extra.strip() for extra in match[1].split(",")} - set(extras))
-            assert not missing, f"pyproject.toml declares no extra {', '.join(missing)} (it has {', '.join(extras)})"
+            ensure(not missing, f"pyproject.toml declares no extra {', '.join(missing)} (it has {', '.join(extras)})")
 
 
 def check_command(words: list[str], monkeypatch) -> bool:
@@ -503,15 +509,15 @@ def check_command(words: list[str], monkeypatch) -> bool:
         check_python(args, monkeypatch)
     elif program in ("bash", "sh") and args and not args[0].startswith("-"):
         path = project_file(args[0])
-        assert path.is_file(), f"{args[0]} does not exist (relative to the repository root)"
+        ensure(path.is_file(), f"{args[0]} does not exist (relative to the repository root)")
     elif "/" in words[0] and not Path(words[0]).is_absolute():  # a script run by its path
-        assert project_file(words[0]).is_file(), f"{words[0]} does not exist (relative to the repository root)"
+        ensure(project_file(words[0]).is_file(), f"{words[0]} does not exist (relative to the repository root)")
     elif program in ("pip", "pip3") and args[:1] == ["install"]:
         check_pip_extras(args[1:])
     elif program == "make":
         targets = [arg for arg in args if not arg.startswith("-") and "=" not in arg]
         missing = sorted(set(targets) - make_targets())
-        assert not missing, f"the Makefile has no target {', '.join(missing)}"
+        ensure(not missing, f"the Makefile has no target {', '.join(missing)}")
     else:
         return False
     return True
