@@ -85,7 +85,7 @@ CartPole-v1:
   learning_rate: !!float 1e-3
   # The zoo DQN preset's batch size.
   batch_size: 64
-  # The zoo DQN preset's 1e5: the replay holds the whole run (as the 5e4 buffer of the former 5e4-step preset).
+  # The zoo DQN preset's 1e5: the replay holds the whole run.
   buffer_size: 100000
   # The zoo DQN preset's warm-up (uniformly random actions); posterior_warmup then refreshes at 1000, 2000, 4000.
   learning_starts: 1000
