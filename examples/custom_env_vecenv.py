@@ -6,10 +6,11 @@ A custom Gymnasium environment, checked with SB3's ``check_env`` and trained by 
 
 BDQN and SU need a ``Discrete`` action space (like DQN) and take any observation space their policy handles
 (``MlpPolicy``: ``Box``; ``CnnPolicy``: images; ``MultiInputPolicy``: ``Dict``). With ``n_envs > 1`` each
-environment acts on its own Thompson draw, redrawn when its episode ends.
+environment acts on its own Thompson draw (BDQN here: redrawn every 100 steps; SU: when its episode ends).
 
-SU's tabular default ``train_freq=(1, "episode")`` trains after every episode, which SB3 only supports with one
-environment: on a VecEnv pass a step count (here 4, with 1 gradient step, as the Atari settings).
+Training after every episode (``train_freq=(1, "episode")``, the SU authors' tabular Deep Sea setting) is only
+supported by SB3 with one environment: on a VecEnv give a step count (here 4, with 1 gradient step, as the Atari
+settings of both papers).
 """
 
 import argparse

@@ -4,9 +4,9 @@ Train, save, load and play a BDQN (or SU) agent on CartPole-v1: greedy on the po
     python examples/save_load_enjoy.py                          # BDQN, 30k steps, saved to models/bdqn_CartPole-v1.zip
     python examples/save_load_enjoy.py --algo su --timesteps 50000 --save-dir /tmp/models
 
-A saved zip holds the network weights and the posterior (BDQN: the BLR mean and covariance of each action's
-weights; SU: the reward weights and the precision of their posterior), so the loaded agent computes the same
-Q-values; the replay buffer is not saved (``model.save_replay_buffer`` does that). Two ways to act:
+A saved zip holds the network weights, the posterior (BDQN: the BLR's posterior mean and precision of each action's
+weights; SU: the precision of the posterior on the reward weights) and the current Thompson draw, so the loaded
+agent computes the same Q-values; the replay buffer is not saved (``model.save_replay_buffer`` does that). Two ways to act:
 
 - ``model.predict(obs, deterministic=True)``: greedy on the posterior mean (BDQN: ``W_mean^T phi(x)``; SU:
   ``psi^T w``), what evaluations use;
