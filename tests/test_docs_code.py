@@ -234,7 +234,7 @@ def block_traceback(block: Block) -> str:
     """The traceback from the block's own frames on (the harness's frames left out)."""
     lines = traceback.format_exc().splitlines()
     for index, line in enumerate(lines):
-        if block.id in line:
+        if f'File "{block.path}"' in line:
             return "\n".join(["Traceback (most recent call last):", *lines[index:]])
     return "\n".join(lines)
 
@@ -254,26 +254,29 @@ def test_python_block_runs(block: Block, miniature_budget, tmp_path, monkeypatch
             pytrace=False,
         )
     monkeypatch.chdir(tmp_path)  # files the block saves land in tmp_path
-    code = compile(block.source, block.id, "exec")
+    # Padded so that tracebacks give the page's own line numbers (the block's first line follows its fence)
+    code = compile("\n" * block.line + block.source, block.path, "exec")
     namespace: dict[str, Any] = {"__name__": "__main__"}
     timed = threading.current_thread() is threading.main_thread()  # signals only reach the main thread
     if timed:
         previous = signal.signal(signal.SIGALRM, _raise_timeout)
         signal.alarm(BLOCK_TIMEOUT)
+    failure = None
     try:
         exec(code, namespace)
     except Exception as error:
-        pytest.fail(
+        failure = (
             f"{block.id}: the ```python block starting here raised {type(error).__name__}: {error}\n"
             f"(run at a miniature budget: learn() <= {LEARN_CAP} steps, evaluations <= {EVAL_EPISODES_CAP} "
             f"episodes, replay buffers <= {BUFFER_CAP}; a block must be self-contained and, when it needs a GPU, "
-            f'use device="auto")\n{block_traceback(block)}',
-            pytrace=False,
+            f'use device="auto")\n{block_traceback(block)}'
         )
     finally:
         if timed:
             signal.alarm(0)
             signal.signal(signal.SIGALRM, previous)
+    if failure is not None:
+        pytest.fail(failure, pytrace=False)
 
 
 # ---------------------------------------------------------------------------------------------------------------------
