@@ -2,19 +2,23 @@
 
 import math
 from copy import deepcopy
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from precision import U64, float32_mlp_error, float32_normalize_error, gamma, posterior_error
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv, SimpleMultiObsEnv
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
+from torch import nn
 from torch.nn import functional as F
 
 from sb3_bdqn import SU
+from sb3_bdqn.common import blr
 from sb3_bdqn.envs import DeepSea
 from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUPolicy, SUQNetwork, random_argmax
 from sb3_bdqn.su.su import expected_sarsa_targets, thompson_probabilities
@@ -31,6 +35,44 @@ SMALL = dict(
 
 def small_model(env="CartPole-v1", **kwargs) -> SU:
     return SU("MlpPolicy", env, **{**SMALL, **kwargs})
+
+
+def record_blr_inputs(monkeypatch: pytest.MonkeyPatch) -> list[tuple[th.Tensor, th.Tensor]]:
+    """Every ``(features, targets)`` chunk fed to a BLR's statistics from now on, as given (a list filled as it runs)."""
+    seen: list[tuple[th.Tensor, th.Tensor]] = []
+    update = blr.BLRStatistics.update
+
+    def recording_update(self: blr.BLRStatistics, features: th.Tensor, *args: Any, **kwargs: Any) -> None:
+        targets = kwargs["targets"] if "targets" in kwargs else args[1]
+        seen.append((features.detach().clone(), targets.detach().reshape(-1).clone()))
+        update(self, features, *args, **kwargs)
+
+    monkeypatch.setattr(blr.BLRStatistics, "update", recording_update)
+    return seen
+
+
+def taken_reward_features(model: SU, observations: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    phi(s, a) of the taken actions in float64, and a bound on the rounding error of the model's float32 phi
+    (:func:`precision.float32_mlp_error`: torso and phi head, then the normalisation).
+
+    :param observations: Discrete observations, shape (n,): their one-hot encoding is exact
+    :param actions: Actions taken, shape (n,)
+    """
+    net = model.su_net
+    obs, _ = model.policy.obs_to_tensor(observations.reshape(-1))
+    hidden = net.extract_features(obs, net.features_extractor)
+    assert set(hidden.unique().tolist()) <= {0.0, 1.0}
+    layers = [*net.torso, *net.phi_net] if isinstance(net.torso, nn.Sequential) else [net.torso, *net.phi_net]
+    values, errors = float32_mlp_error(layers, hidden)
+    if net.normalize_reward_features == "joint":
+        values, errors = float32_normalize_error(values, errors)
+    shape = (-1, net.n_actions, net.reward_features_dim)
+    values, errors = values.reshape(shape), errors.reshape(shape)
+    if net.normalize_reward_features is True:
+        values, errors = float32_normalize_error(values, errors)
+    rows, taken = np.arange(len(actions)), actions.astype(np.int64)
+    return values[rows, taken], errors[rows, taken]
 
 
 def test_public_api_and_paper_defaults():
@@ -161,31 +203,34 @@ def test_shared_successor_features(tmp_path):
 
 
 @pytest.mark.parametrize("thompson_acting", [False, True])
-def test_posterior_matches_numpy_closed_form(thompson_acting):
+def test_posterior_matches_numpy_closed_form(thompson_acting, monkeypatch):
     """
     Sigma^-1 = I / s_p^2 + Phi^T Phi / s_n^2 and mu = Sigma Phi^T r / s_n^2 over every step, phi(s, a) of the taken a:
     from a pass of its own after uniformly random actions (warm-up), from the acting pass after Thompson actions.
     """
+    seen = record_blr_inputs(monkeypatch)
     # no gradient step, so phi at acting time equals phi now
     no_training = dict(learning_starts=0, gradient_steps=0) if thompson_acting else dict(learning_starts=10**6)
     model = small_model(IdentityEnv(4, ep_length=7), prior_variance=0.7, noise_variance=2.5, seed=0, **no_training)
     model.learn(60)
     buffer, posterior = model.replay_buffer, model.policy.posterior
     assert buffer is not None and int(posterior.counts) == 60
-    obs, _ = model.policy.obs_to_tensor(buffer.observations[:60, 0].reshape(-1))
-    with th.no_grad():
-        phi, _ = model.su_net.features(obs)
-    features = phi[th.arange(60), th.as_tensor(buffer.actions[:60, 0, 0]).long()].double().numpy()
+    observed, targets = (th.cat(parts).double().numpy() for parts in zip(*seen, strict=True))
     rewards = buffer.rewards[:60, 0].astype(np.float64)
-    assert 0 < rewards.sum() < 60  # both reward values occur
-    precision = np.eye(8) / 0.7 + features.T @ features / 2.5
+    assert np.array_equal(targets, rewards) and 0 < rewards.sum() < 60  # both reward values occur
+    # What the BLR observed is phi(s, a) of the taken actions, computed in float32 (one step at a time when acting):
+    # within the float32 rounding bound of the float64 phi (tests/precision.py)
+    features, feature_errors = taken_reward_features(model, buffer.observations[:60, 0], buffer.actions[:60, 0, 0])
+    assert (np.abs(observed - features) <= feature_errors).all()
+    # The posterior of those observations: float64 algebra, within the bounds of its rounding (any CPU, any kernel)
+    precision, mean, precision_error, mean_error = posterior_error(observed, np.zeros_like(observed), rewards, 0.7, 2.5)
     covariance = np.linalg.inv(precision)
-    mean = covariance @ features.T @ rewards / 2.5
     blr_mean = posterior.refresh(0.7, 2.5).numpy()
     chol = posterior.precision_cholesky[0].numpy()
-    # float64 algebra; the tolerance is that of phi itself, computed in float32 one step at a time when acting
-    np.testing.assert_allclose(chol @ chol.T, precision, rtol=1e-6)
-    np.testing.assert_allclose(blr_mean, mean, rtol=1e-5, atol=1e-7)
+    assert (np.abs(chol @ chol.T - precision) <= precision_error).all()
+    assert (np.abs(blr_mean - mean) <= mean_error).all()
+    # the bounds are far below what a wrong posterior moves: a noise variance 1% off
+    assert (np.abs(posterior_error(observed, np.zeros_like(observed), rewards, 0.7, 2.525)[1] - mean) > 1e6 * mean_error).any()
     # draws of eps have covariance Sigma (5 sigma of the Monte-Carlo error on each entry)
     draws = posterior.draw_noise(40_000, covariance_scale=1.0).numpy()
     np.testing.assert_allclose(np.cov(draws.T), covariance, atol=5 * np.sqrt(2 / 40_000) * np.abs(covariance).max())
@@ -209,20 +254,26 @@ def test_thompson_probabilities_hand_computed():
     assert set(random_argmax(th.tensor([[1.0, 3.0, 3.0]]).expand(200, 3)).tolist()) == {1, 2}
 
 
-def test_posterior_decay_weights_observations_by_age():
+def test_posterior_decay_weights_observations_by_age(monkeypatch):
     """posterior_decay: Sigma^-1 = I / s_p^2 + sum_i (1 - decay)^(age_i) phi_i phi_i^T / s_n^2, age 0 for the last step."""
+    seen = record_blr_inputs(monkeypatch)
     model = small_model(IdentityEnv(4, ep_length=7), learning_starts=10**6, posterior_decay=0.05, seed=0)
     model.learn(60)
     buffer, posterior = model.replay_buffer, model.policy.posterior
     assert buffer is not None
-    obs, _ = model.policy.obs_to_tensor(buffer.observations[:60, 0].reshape(-1))
-    with th.no_grad():
-        phi, _ = model.su_net.features(obs)
-    features = phi[th.arange(60), th.as_tensor(buffer.actions[:60, 0, 0]).long()].double().numpy()
-    rewards = buffer.rewards[:60, 0].astype(np.float64)
+    observed, rewards = (th.cat(parts).double().numpy() for parts in zip(*seen, strict=True))
+    features, errors = taken_reward_features(model, buffer.observations[:60, 0], buffer.actions[:60, 0, 0])
+    assert (np.abs(observed - features) <= errors).all()
     weights = 0.95 ** np.arange(59, -1, -1)
-    np.testing.assert_allclose(posterior.gram[0].numpy(), (features * weights[:, None]).T @ features, rtol=1e-6)
-    np.testing.assert_allclose(posterior.feature_target[0].numpy(), features.T @ (weights * rewards), rtol=1e-6, atol=1e-9)
+    weighted = observed * weights[:, None]
+    # float64 rounding on both sides: n = 60 terms summed, each scaled by 0.95 up to 59 times (tests/precision.py)
+    accumulation = 2 * gamma(2 * 60 + 2, U64)
+    gram_error = accumulation * np.abs(weighted).T @ np.abs(observed)
+    target_error = accumulation * np.abs(weighted).T @ np.abs(rewards)
+    assert (np.abs(posterior.gram[0].numpy() - weighted.T @ observed) <= gram_error).all()
+    assert (np.abs(posterior.feature_target[0].numpy() - weighted.T @ rewards) <= target_error).all()
+    # the bounds are far below the effect of one decay step more or less
+    assert (np.abs(0.95 * weighted.T @ observed - weighted.T @ observed) > 1e6 * gram_error).any()
     assert int(posterior.counts) == 60
 
 

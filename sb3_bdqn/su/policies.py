@@ -60,7 +60,8 @@ class SUNetwork(BasePolicy):
       ``(s, a)`` keeps ``psi = 1`` and a large posterior variance of Q); with ``shared_successor_features``,
       ``psi(s, a) = ReLU(u_a(h)) + ReLU(u_shared(h))`` from one biased linear layer of (|A| + 1) d outputs, the
       authors' Atari head: a part common to all actions beside each action's own;
-    - ``w`` (d,), initialised to zero as in the authors' code.
+    - ``w`` (d,): zero (``reward_weights_init="zero"``, the authors' tabular code) or Xavier-uniform as the weight of
+      a ``Linear(d, 1)`` layer (``"xavier"``, their Atari code).
 
     ``normalize_reward_features`` anchors the scale of phi: ``phi^T w`` is unchanged by ``phi -> c phi, w -> w / c``,
     so without an anchor it drifts (seen on MinAtar: ``|phi| ~ 1e3``, ``|w| ~ 1e-3``), taking psi and the BLR's
@@ -82,6 +83,7 @@ class SUNetwork(BasePolicy):
         of one linear map per action
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param reward_weights_init: Initial w: ``"zero"`` or ``"xavier"``
     """
 
     action_space: spaces.Discrete
@@ -100,10 +102,13 @@ class SUNetwork(BasePolicy):
         shared_successor_features: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
+        reward_weights_init: Literal["zero", "xavier"] = "zero",
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if reward_weights_init not in ("zero", "xavier"):
+            raise ValueError(f"reward_weights_init must be 'zero' or 'xavier', got {reward_weights_init!r}")
         if reward_features_dim <= 0 or any(int(units) <= 0 for units in phi_net_arch):
             raise ValueError(
                 f"SU needs positive layer sizes: got reward_features_dim={reward_features_dim} and phi_net_arch={phi_net_arch}"
@@ -139,7 +144,11 @@ class SUNetwork(BasePolicy):
             self.psi_net = nn.Linear(torso_dim, width, bias=False)
         if psi_init is not None:
             nn.init.constant_(self.psi_net.weight, psi_init)
+        self.reward_weights_init = reward_weights_init
         self.reward_weights = nn.Parameter(th.zeros(reward_features_dim))
+        if reward_weights_init == "xavier":
+            # w as the weight of a Linear(d, 1) layer, Xavier-uniform: U(-a, a) with a = sqrt(6 / (d + 1))
+            nn.init.xavier_uniform_(self.reward_weights.data.view(1, -1))
 
     def features(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
@@ -187,6 +196,7 @@ class SUNetwork(BasePolicy):
                 features_dim=self.features_dim,
                 activation_fn=self.activation_fn,
                 features_extractor=self.features_extractor,
+                reward_weights_init=self.reward_weights_init,
             )
         )
         return data
@@ -196,7 +206,7 @@ class SUPosterior(nn.Module):
     """
     BLR state of w: a plain holder of tensors, all registered buffers (``.to(device)``, saved in ``policy.pth``).
 
-    - ``gram`` (1, d, d), ``feature_target`` (1, d), float64, ``counts`` (1,): the sufficient statistics
+    - ``gram`` (1, d, d), ``feature_target`` (1, d), ``counts`` (1,), all float64: the sufficient statistics
       ``sum phi phi^T``, ``sum phi r`` and n of the observed rewards, one "action" of :class:`blr.BLRStatistics`;
     - ``precision_cholesky`` (1, d, d), float64: Cholesky factor of ``Sigma^-1`` at the last draw;
     - ``thompson_noise`` (n, d): ``eps_i ~ N(0, covariance_scale * Sigma)`` of each environment's draw
@@ -218,7 +228,9 @@ class SUPosterior(nn.Module):
         stats = blr.BLRStatistics(1, features_dim)
         self.register_buffer("gram", stats.gram)
         self.register_buffer("feature_target", stats.feature_target)
-        self.register_buffer("counts", stats.counts)
+        # float64 like every other buffer (exact up to 2**53): code that treats a state dict as float tensors works,
+        # and a saved Long buffer (older models) still loads, copied into this one.
+        self.register_buffer("counts", stats.counts.to(th.float64))
         self.register_buffer("precision_cholesky", blr.prior_cholesky(1, features_dim, 1.0))
         self.register_buffer("thompson_noise", th.zeros(1, features_dim))
 
@@ -288,24 +300,74 @@ class SUQNetwork(BasePolicy):
     """
     SB3 ``QNetwork``'s interface over an :class:`SUNetwork`: ``Q(s) = psi(s, .)^T w``, shape (N, |A|).
 
-    It holds the policy's own module (not a copy), so code written for DQN's ``q_net`` sees the trained parameters.
+    ``SUPolicy.q_net`` and ``q_net_target`` hold the policy's own networks (not copies), so code written for DQN's
+    ``q_net`` sees the trained parameters. Built without ``su_net`` (as ``SUQNetwork.load`` does), it makes its own
+    from the other arguments (those of :class:`SUNetwork`), so that ``q_net.save(path)`` and
+    ``SUQNetwork.load(path)`` round-trip like SB3's ``QNetwork``.
 
-    :param su_net: The SU network
+    :param observation_space: Observation space
+    :param action_space: Action space
+    :param features_extractor: Features extractor
+    :param features_dim: Output dimension of the features extractor
+    :param net_arch: Hidden layer sizes of the shared torso after the extractor (may be empty)
+    :param phi_net_arch: Hidden layer sizes of the phi head
+    :param reward_features_dim: d, the size of phi(s, a), psi(s, a) and w
+    :param psi_init: Constant for the weights of the psi layer, or None for torch's default initialisation
+    :param normalize_reward_features: ``False``, ``True`` or ``"joint"`` (see :class:`SUNetwork`)
+    :param shared_successor_features: The authors' Atari psi head (see :class:`SUNetwork`)
+    :param activation_fn: Activation function
+    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param reward_weights_init: Initial w: ``"zero"`` or ``"xavier"`` (see :class:`SUNetwork`)
+    :param su_net: The SU network to use (default: a new one from the arguments above)
     """
 
     action_space: spaces.Discrete
 
-    def __init__(self, su_net: SUNetwork) -> None:
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        features_extractor: BaseFeaturesExtractor,
+        features_dim: int,
+        net_arch: list[int],
+        phi_net_arch: list[int],
+        reward_features_dim: int,
+        psi_init: float | None,
+        normalize_reward_features: bool | Literal["joint"] = False,
+        shared_successor_features: bool = False,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        normalize_images: bool = True,
+        reward_weights_init: Literal["zero", "xavier"] = "zero",
+        su_net: SUNetwork | None = None,
+    ) -> None:
         super().__init__(
-            su_net.observation_space,
-            su_net.action_space,
-            features_extractor=su_net.features_extractor,
-            normalize_images=su_net.normalize_images,
+            observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if su_net is None:
+            su_net = SUNetwork(
+                observation_space,
+                action_space,
+                features_extractor,
+                features_dim,
+                net_arch,
+                phi_net_arch,
+                reward_features_dim,
+                psi_init,
+                normalize_reward_features,
+                shared_successor_features,
+                activation_fn,
+                normalize_images,
+                reward_weights_init,
+            )
         self.su_net = su_net
         self.features_dim = su_net.features_dim
         self.net_arch = su_net.net_arch
         self.activation_fn = su_net.activation_fn
+
+    @classmethod
+    def over(cls, su_net: SUNetwork) -> "SUQNetwork":
+        """The Q-network of an existing SU network (shared, not copied)."""
+        return cls(**su_net._get_constructor_parameters(), su_net=su_net)
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
@@ -316,6 +378,9 @@ class SUQNetwork(BasePolicy):
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         return self(observation).argmax(dim=1).reshape(-1)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return self.su_net._get_constructor_parameters()
 
 
 class SUPolicy(BasePolicy):
@@ -346,6 +411,8 @@ class SUPolicy(BasePolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer.
         Adam and AdamW run torch's fused implementation unless these set ``fused`` or ``foreach``.
+    :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (Xavier-uniform,
+        their Atari code)
     """
 
     su_net: SUNetwork
@@ -369,6 +436,7 @@ class SUPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        reward_weights_init: Literal["zero", "xavier"] = "zero",
     ) -> None:
         super().__init__(
             observation_space,
@@ -393,6 +461,7 @@ class SUPolicy(BasePolicy):
             "shared_successor_features": shared_successor_features,
             "activation_fn": self.activation_fn,
             "normalize_images": normalize_images,
+            "reward_weights_init": reward_weights_init,
         }
         self._build(lr_schedule)
 
@@ -403,7 +472,7 @@ class SUPolicy(BasePolicy):
         self.su_net_target.set_training_mode(False)
         self.posterior = SUPosterior(self.su_net.reward_features_dim).to(self.device)
         # A tuple is not registered as a submodule, so the state dict (the file format) keeps one copy of each tensor.
-        self._q_networks = (SUQNetwork(self.su_net), SUQNetwork(self.su_net_target))
+        self._q_networks = (SUQNetwork.over(self.su_net), SUQNetwork.over(self.su_net_target))
         optimizer_kwargs = dict(self.optimizer_kwargs)
         if self.optimizer_class in (th.optim.Adam, th.optim.AdamW) and not {"fused", "foreach"} & optimizer_kwargs.keys():
             # One fused kernel per step: SU's two heads of d |A| outputs (~1.5x DQN's parameters on the MinAtar torso)
@@ -467,6 +536,7 @@ class SUPolicy(BasePolicy):
                 normalize_reward_features=self.net_args["normalize_reward_features"],
                 shared_successor_features=self.net_args["shared_successor_features"],
                 activation_fn=self.net_args["activation_fn"],
+                reward_weights_init=self.net_args["reward_weights_init"],
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
                 optimizer_class=self.optimizer_class,
                 optimizer_kwargs=self.optimizer_kwargs,
@@ -510,6 +580,7 @@ class CnnPolicy(SUPolicy):
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (their Atari code)
     """
 
     def __init__(
@@ -529,6 +600,7 @@ class CnnPolicy(SUPolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        reward_weights_init: Literal["zero", "xavier"] = "zero",
     ) -> None:
         super().__init__(
             observation_space,
@@ -546,6 +618,7 @@ class CnnPolicy(SUPolicy):
             normalize_images,
             optimizer_class,
             optimizer_kwargs,
+            reward_weights_init,
         )
 
 
@@ -569,6 +642,7 @@ class MultiInputPolicy(SUPolicy):
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (their Atari code)
     """
 
     def __init__(
@@ -588,6 +662,7 @@ class MultiInputPolicy(SUPolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        reward_weights_init: Literal["zero", "xavier"] = "zero",
     ) -> None:
         super().__init__(
             observation_space,
@@ -605,4 +680,5 @@ class MultiInputPolicy(SUPolicy):
             normalize_images,
             optimizer_class,
             optimizer_kwargs,
+            reward_weights_init,
         )
