@@ -1,5 +1,5 @@
 """
-One SU run on Deep Sea with SU's defaults (the authors' tabular settings) and optional overrides, printing the mean
+One SU run on Deep Sea with the authors' tabular settings (``SU_DEEP_SEA_KWARGS``) and optional overrides, printing the mean
 and max diagonal depth and the treasures per 500 episodes, then one JSON line with bsuite's solve episodes.
 The quick probe behind the settings choices in docs/misc/experiments.md (the sweep itself is benchmarks/results/deepsea_su).
 
@@ -10,6 +10,7 @@ the run stops at the 0.8 solve or after ``--episodes``.
 """
 
 import argparse
+import copy
 import json
 import time
 from typing import Any
@@ -22,9 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_bdqn import SU
 from sb3_bdqn.common import blr
 from sb3_bdqn.envs.deep_sea_scoring import is_bsuite_logged
-
-#: hyperparams/su.yml DeepSea-v0
-TABULAR_POLICY_KWARGS = dict(net_arch=[], phi_net_arch=[20], reward_features_dim=20, psi_init=1.0)
+from sb3_bdqn.su import SU_DEEP_SEA_KWARGS
 
 
 class DepthLog(BaseCallback):
@@ -76,8 +75,8 @@ def main() -> None:
     args = parser.parse_args()
     th.set_num_threads(1)
     overrides: dict[str, Any] = {name: eval(value) for name, value in (item.split("=", 1) for item in args.overrides)}
-    policy_kwargs = overrides.pop("policy_kwargs", TABULAR_POLICY_KWARGS)
-    model = SU("MlpPolicy", gym.make("DeepSea-v0", size=args.size), seed=args.seed, policy_kwargs=policy_kwargs, **overrides)
+    settings = {**copy.deepcopy(SU_DEEP_SEA_KWARGS), **overrides}
+    model = SU("MlpPolicy", gym.make("DeepSea-v0", size=args.size), seed=args.seed, **settings)
     log = DepthLog()
     start = time.perf_counter()
     model.learn(args.size * args.episodes, callback=log)

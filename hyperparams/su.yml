@@ -13,13 +13,14 @@
 # Atari/MiniGrid where the zoo evaluates stochastically = greedy on env 0's current draw (`enjoy.py --action-mode
 # mean` plays the authors' greedy test policy).
 
-# Any other env: SU's constructor defaults (the authors' tabular Deep Sea settings, see DeepSea-v0).
+# Any other env: SU's constructor defaults (SB3 DQN's schedule, gamma 0.99, a target period of 1,000 steps, the
+# authors' BLR settings, an MLP 64-64 torso with unit-norm phi(s, a) of d = 64: any Discrete task, any number of envs).
 default:
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
 
-# DeepSea (sb3_bdqn.envs, bsuite's Deep Sea, one-hot observations): the authors' tabular settings, which are SU's
-# constructor defaults (tests/test_zoo.py checks that they stay equal).
+# DeepSea (sb3_bdqn.envs, bsuite's Deep Sea, one-hot observations): the authors' tabular settings, every one of them
+# spelled out (sb3_bdqn.su.SU_DEEP_SEA_KWARGS holds the same values; tests/test_su_defaults.py checks both).
 DeepSea-v0:
   # Same budget as the bdqn DeepSea preset: 2000 episodes at the default size N = 10 (the tabular runs allow
   # 60,000 episodes at N = 20..100).
@@ -28,11 +29,13 @@ DeepSea-v0:
   # bsuite's scoring: bad episodes and treasures per episode in the Monitor files, as the bdqn DeepSea preset.
   monitor_kwargs: "dict(info_keywords=('bad_episode', 'treasure', 'diagonal_depth'))"
   # Tabular: phi = one-hot -> ReLU(d) -> ReLU(d |A|) with |xavier| weights (phi_net_arch [d], no shared torso),
-  # psi = linear from the one-hot state, weights initialised to 1; d = 20 (deepsea_su.json); Adam.
-  policy_kwargs: "dict(net_arch=[], phi_net_arch=[20], reward_features_dim=20, psi_init=1.0)"
+  # psi = linear from the one-hot state, weights initialised to 1; w initialised to 0; d = 20 (deepsea_su.json); phi not
+  # normalised; Adam.
+  policy_kwargs: "dict(net_arch=[], phi_net_arch=[20], reward_features_dim=20, psi_init=1.0,
+    normalize_reward_features=False, reward_weights_init='zero')"
   # Tabular: Adam 1e-3.
   learning_rate: !!float 1e-3
-  # Deviation, measured (docs/results.md, Deep Sea probes on tuning seeds 100/101): every transition kept, which a
+  # Deviation, measured (docs/misc/experiments.md, Deep Sea probes on tuning seeds 100/101): every transition kept, which a
   # 10,000-episode budget needs up to N = 100; the tabular code's last 10,000 lose the deep transitions at N >= 36.
   buffer_size: 1000000
   # Tabular: acts by Thompson sampling and trains from the first episode (no random warm-up).
@@ -60,6 +63,18 @@ DeepSea-v0:
   # (deepsea_su.json "policy_arg").
   n_policy_samples: 20
   policy_noise_scale: 0.01
+  # Tabular: Sigma from every observation, none forgotten; the warm-up (none here: learning_starts 0) observed.
+  posterior_decay: 0.0
+  decay_prior: False
+  observe_warmup: True
+  # The Q target: expected SARSA under pi_hat with the target network's w (with a target synced every step, the
+  # tabular code's one network); the tabular code bootstraps Q with a max (q_bootstrap: max), not used in the Deep Sea
+  # results.
+  bootstrap_weights: target
+  q_bootstrap: expected_sarsa
+  # Tabular: MSE reward loss; phi(s, a) enters the psi target detached.
+  reward_loss: mse
+  detach_reward_features: True
   # Tabular: no gradient clipping.
   max_grad_norm: null
 
@@ -147,7 +162,7 @@ MinAtar/Breakout-v1: &minatar-su
   # Torso: MinAtarCNN (16-filter 3x3 conv + FC 128, the bdqn/dqn MinAtar network); heads as the Atari code
   # (phi = ReLU(Linear(torso, d |A|)), d = 64) but phi L2-normalised per (s, a), not over all actions jointly; psi
   # with torch's init (SU's CnnPolicy default); Adam (both code bases; the bdqn preset uses MinAtar DQN's RMSProp).
-  # Without the normalisation the scale of phi drifts (|phi| ~ 1e3, |w| ~ 1e-3 on a tuning seed, docs/results.md)
+  # Without the normalisation the scale of phi drifts (|phi| ~ 1e3, |w| ~ 1e-3 on a tuning seed, docs/guide/tuning.md)
   # and SU barely learns Breakout.
   policy_kwargs: "dict(features_extractor_class=sb3_bdqn.common.torch_layers.MinAtarCNN, net_arch=[], phi_net_arch=[],
     reward_features_dim=64, psi_init=None, normalize_reward_features=True)"

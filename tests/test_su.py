@@ -20,16 +20,23 @@ from torch.nn import functional as F
 from sb3_bdqn import SU
 from sb3_bdqn.common import blr
 from sb3_bdqn.envs import DeepSea
+from sb3_bdqn.su import SU_DEEP_SEA_KWARGS
 from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUPolicy, SUQNetwork, random_argmax
 from sb3_bdqn.su.su import expected_sarsa_targets, thompson_probabilities
 
+# With the tabular code's learning_starts, gamma, target period, clipping and heads (the defaults for Deep Sea's
+# one-hot states), on a smaller scale
 SMALL = dict(
     buffer_size=2_000,
     batch_size=16,
     train_freq=4,
     gradient_steps=1,
     n_policy_samples=8,
-    policy_kwargs=dict(net_arch=[16], reward_features_dim=8),
+    learning_starts=0,
+    gamma=1.0,
+    target_update_interval=1,
+    max_grad_norm=None,
+    policy_kwargs=dict(net_arch=[16], phi_net_arch=[8], reward_features_dim=8, psi_init=1.0, normalize_reward_features=False),
 )
 
 
@@ -77,7 +84,7 @@ def taken_reward_features(model: SU, observations: np.ndarray, actions: np.ndarr
 
 def test_public_api_and_paper_defaults():
     assert SU.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
-    model = SU("MlpPolicy", DeepSea(size=5))
+    model = SU("MlpPolicy", DeepSea(size=5), **deepcopy(SU_DEEP_SEA_KWARGS))
     # the authors' tabular Deep Sea settings, except the replay: SB3 DQN's 1e6, every transition in a Deep Sea budget
     assert (model.prior_variance, model.noise_variance, model.gamma, model.policy_noise_scale) == (1.0, 1.0, 1.0, 0.01)
     assert (model.batch_size, model.buffer_size, model.learning_rate, model.gradient_steps) == (100, 1_000_000, 1e-3, 40)
@@ -585,9 +592,9 @@ def test_bad_input(kwargs, match):
         SU("MlpPolicy", "CartPole-v1", **kwargs)
 
 
-def test_episode_train_freq_needs_one_env():
-    with pytest.raises(ValueError, match="train_freq"):
-        SU("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2), train_freq=(1, "episode"))
+def test_episode_train_freq_with_several_envs():
+    # trains after each episode that any env finishes: tests/test_su_defaults.py
+    SU("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2), train_freq=(1, "episode")).learn(50)
 
 
 def test_non_discrete_action_space_is_refused():
@@ -632,7 +639,7 @@ def test_su_reaches_the_deep_sea_treasure_repeatedly():
             return self.treasures < TREASURES_REQUIRED
 
     env = Monitor(DeepSea(size=DEEP_SEA_SIZE))
-    model = SU("MlpPolicy", env, seed=3)
+    model = SU("MlpPolicy", env, seed=3, **deepcopy(SU_DEEP_SEA_KWARGS))
     stop = StopAtTreasures()
     model.learn(DEEP_SEA_SIZE * EPISODE_BUDGET, callback=stop)
     episodes = len(env.get_episode_rewards())

@@ -440,7 +440,8 @@ def test_su_thompson_mode_acts_on_each_env_own_draw(tmp_path):
     from sb3_bdqn import SU
     from sb3_bdqn.zoo.enjoy import _InferenceLoader
 
-    kwargs = dict(buffer_size=100, policy_kwargs=dict(net_arch=[32], psi_init=None), seed=0)
+    policy_kwargs = dict(net_arch=[32], phi_net_arch=[20], reward_features_dim=20, psi_init=None)
+    kwargs = dict(buffer_size=100, policy_kwargs=policy_kwargs, seed=0)
     SU("MlpPolicy", "CartPole-v1", **kwargs).save(tmp_path / "model.zip")
     model = _InferenceLoader(SU, thompson_resample=True).load(tmp_path / "model.zip")
     assert model.replay_buffer.buffer_size == 1
@@ -584,29 +585,14 @@ def test_su_preset_builds_a_model(tmp_path, section):
     model.learn(8)  # acting, the posterior callback and (with learning_starts 0) training run
 
 
-def test_su_deepsea_preset_is_su_defaults():
-    """The DeepSea-v0 preset spells out SU's defaults (the authors' tabular settings): they stay equal."""
-    import inspect
-
-    from sb3_bdqn import SU
-    from sb3_bdqn.su.policies import SUPolicy
+def test_su_deepsea_preset_is_the_deep_sea_recipe():
+    """The DeepSea-v0 preset spells out the authors' tabular settings, SU_DEEP_SEA_KWARGS (tests/test_su_defaults.py)."""
+    from sb3_bdqn.su import SU_DEEP_SEA_KWARGS
     from sb3_bdqn.zoo import hyperparams_file
 
     preset = dict(yaml.safe_load(hyperparams_file("su").read_text())["DeepSea-v0"])
     for name in ("n_timesteps", "policy", "monitor_kwargs"):
         preset.pop(name)
-    policy_kwargs = eval(preset.pop("policy_kwargs"))
-    defaults = {name: parameter.default for name, parameter in inspect.signature(SU).parameters.items()}
-    for name, value in preset.items():
-        expected = defaults[name]
-        assert (tuple(value) if isinstance(value, list) else value) == expected, name
-    policy_defaults = {name: parameter.default for name, parameter in inspect.signature(SUPolicy).parameters.items()}
-    d = policy_defaults["reward_features_dim"]
-    assert policy_kwargs == {
-        "net_arch": [],
-        "phi_net_arch": [d],
-        "reward_features_dim": d,
-        "psi_init": policy_defaults["psi_init"],
-    }
-    assert policy_defaults["net_arch"] is None and policy_defaults["phi_net_arch"] is None  # None = [] and [d]
-    assert policy_defaults["optimizer_class"] is th.optim.Adam
+    preset["policy_kwargs"] = eval(preset.pop("policy_kwargs"))
+    recipe = {name: list(value) if isinstance(value, tuple) else value for name, value in SU_DEEP_SEA_KWARGS.items()}
+    assert preset == recipe

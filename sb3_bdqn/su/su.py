@@ -3,7 +3,9 @@ Successor Uncertainties (SU): Janz, Hron, Mazur, Hofmann, Hernandez-Lobato & Tsc
 Exploration and Uncertainty in Temporal Difference Learning", NeurIPS 2019 (https://arxiv.org/abs/1810.06530).
 """
 
+import copy
 import math
+import warnings
 from typing import Any, ClassVar, Literal, TypeVar
 
 import numpy as np
@@ -14,15 +16,18 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import NatureCNN
 from stable_baselines3.common.type_aliases import (
     GymEnv,
     MaybeCallback,
     ReplayBufferSamples,
+    RolloutReturn,
     Schedule,
     TrainFreq,
     TrainFrequencyUnit,
 )
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_bdqn.common import blr
@@ -31,6 +36,55 @@ from sb3_bdqn.common.numerics import flushed_denormals
 from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, near_maxima
 
 SelfSU = TypeVar("SelfSU", bound="SU")
+
+#: Heads that ``SU`` gives its own policies (``MlpPolicy``, ``CnnPolicy``, ``MultiInputPolicy``) under the user's
+#: ``policy_kwargs``: phi = ReLU(Linear(torso, d |A|)) with each phi(s, a) scaled to unit norm, d = 64 (the authors'
+#: Atari head size), psi with torch's initialisation. Plus DQN's torso: an MLP 64-64 after the features extractor,
+#: none after the Nature CNN.
+DEFAULT_POLICY_KWARGS: dict[str, Any] = dict(
+    phi_net_arch=[], reward_features_dim=64, psi_init=None, normalize_reward_features=True
+)
+
+#: The authors' tabular Deep Sea settings (github.com/DavidJanz/successor_uncertainties_tabular,
+#: ``specs/deepsea_su.json`` and the code it runs) as SU arguments, except the replay (every transition kept):
+#: ``SU("MlpPolicy", env, **copy.deepcopy(SU_DEEP_SEA_KWARGS))``. The zoo's ``DeepSea-v0`` preset
+#: (``hyperparams/su.yml``) holds the same values.
+SU_DEEP_SEA_KWARGS: dict[str, Any] = dict(
+    # phi = one-hot -> ReLU(d) -> ReLU(d |A|) with |Xavier| weights, psi linear from the one-hot state with weights 1,
+    # w zero
+    policy_kwargs=dict(
+        net_arch=[],
+        phi_net_arch=[20],
+        reward_features_dim=20,
+        psi_init=1.0,
+        normalize_reward_features=False,
+        reward_weights_init="zero",
+    ),
+    learning_rate=1e-3,
+    buffer_size=1_000_000,
+    learning_starts=0,
+    batch_size=100,
+    tau=1.0,
+    gamma=1.0,
+    train_freq=(1, "episode"),
+    gradient_steps=40,
+    target_update_interval=1,
+    sample_interval=None,
+    resample_on_episode_end=True,
+    prior_variance=1.0,
+    noise_variance=1.0,
+    covariance_scale=1.0,
+    n_policy_samples=20,
+    policy_noise_scale=0.01,
+    posterior_decay=0.0,
+    decay_prior=False,
+    observe_warmup=True,
+    bootstrap_weights="target",
+    q_bootstrap="expected_sarsa",
+    reward_loss="mse",
+    detach_reward_features=True,
+    max_grad_norm=None,
+)
 
 
 def thompson_probabilities(q_values: th.Tensor, q_stds: th.Tensor, n_samples: int) -> th.Tensor:
@@ -130,34 +184,46 @@ class SU(OffPolicyAlgorithm):
     ``Huber(psi^T w, r + gamma (1 - d) (sum_a' pi_hat psi_tgt)^T w_tgt)``, where ``pi_hat(a'|s')`` is the probability that
     a' is greedy under a draw of Q, estimated as in both of the authors' code bases from ``n_policy_samples`` draws of
     independent normals per action, ``N(psi^T w, policy_noise_scale^2 psi^T Sigma psi)`` (so psi follows the
-    exploration policy, as the paper requires, with the spread the authors' Deep Sea spec gives it). The defaults are
-    the authors' tabular Deep Sea settings (``specs/deepsea_su.json`` and the code it runs), unless said otherwise.
+    exploration policy, as the paper requires, with the spread the authors' Deep Sea spec gives it).
+
+    The defaults suit any Discrete task, with one or several environments, time limits included: SB3 DQN's schedule
+    (4 environment steps per gradient step of batch 32, 100 warm-up steps, ``gamma`` 0.99, gradient clipping at 10),
+    a target period of 1,000 steps, the authors' BLR settings (unit variances, one draw per episode, 20 draws for
+    ``pi_hat`` with ``policy_noise_scale`` 0.01) and, for SU's own policies, the heads of ``DEFAULT_POLICY_KWARGS``.
+    The authors' tabular Deep Sea settings are one argument set away: ``SU_DEEP_SEA_KWARGS`` (the zoo's
+    ``DeepSea-v0`` preset).
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
     :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0).
-        Adam 1e-3 in the authors' tabular code.
+        Adam 1e-3 as in the authors' tabular code.
     :param buffer_size: size of the replay buffer (1,000,000 as SB3's DQN; the authors' tabular code keeps the last
-        10,000 transitions, which loses the deep Deep Sea transitions from N = 36 on: docs/results.md)
-    :param learning_starts: how many steps of the model to collect transitions for before learning starts (0: the
-        authors' tabular agent acts by Thompson sampling and trains from the first episode; before ``learning_starts``
-        SB3 acts uniformly at random)
-    :param batch_size: Minibatch size for each gradient update (100 in the authors' tabular code)
+        10,000 transitions, which loses the deep Deep Sea transitions from N = 36 on)
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts (100 as
+        SB3's DQN; before ``learning_starts`` SB3 acts uniformly at random. 0 in the authors' tabular code, which acts
+        by Thompson sampling and trains from the first episode)
+    :param batch_size: Minibatch size for each gradient update (32 as SB3's DQN and the authors' Atari code; 100 in
+        their tabular code)
     :param tau: the soft update coefficient ("Polyak update", between 0 and 1) default 1 for hard update
-    :param gamma: the discount factor (1 in the authors' tabular Deep Sea runs)
-    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
-        like ``(5, "step")`` or ``(2, "episode")``. ``(1, "episode")`` in the authors' tabular code; SB3 allows episode
-        units with one environment only: use steps with a VecEnv of several.
-    :param gradient_steps: How many gradient steps to do after each rollout (40 per episode in the authors' tabular
-        code). ``-1`` means as many gradient steps as steps done in the environment during the rollout.
+    :param gamma: the discount factor (0.99 as SB3's DQN and the authors' Atari code; 1 in their tabular Deep Sea
+        runs, which have no time limit: with SB3's bootstrapping at time limits, psi has no fixed point at 1)
+    :param train_freq: Update the model every ``train_freq`` steps (4 as SB3's DQN and the authors' Atari code).
+        Alternatively pass a tuple of frequency and unit like ``(5, "step")`` or ``(2, "episode")``; ``(1, "episode")``
+        in the authors' tabular code. With several environments an episode unit counts the episodes of all of them:
+        ``(1, "episode")`` trains after each episode that any environment finishes.
+    :param gradient_steps: How many gradient steps to do after each rollout (1 as SB3's DQN; 40 per episode in the
+        authors' tabular code). ``-1`` means as many gradient steps as steps done in the environment during the rollout.
     :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
         If ``None``, it will be automatically selected.
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
     :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
         at a cost of more complexity.
+    :param n_steps: n-step returns are not supported: only 1 is accepted (SU's successor-feature target would need
+        ``phi(s_k, a_k)`` at every step of the return, which n-step replay does not keep), and n-step replay buffer
+        classes are refused
     :param target_update_interval: update the target network every ``target_update_interval`` environment steps
-        (1 by default: the authors' tabular code has no target network; syncing at every step is the closest,
-        the target then only stays fixed during one rollout's gradient steps. 10,000 in their Atari code).
+        (1,000 by default; 10,000 in the authors' Atari code; their tabular code has no target network, for which a
+        sync at every step, 1, is the closest: the target then only stays fixed during one rollout's gradient steps)
     :param sample_interval: also redraw every environment's Thompson noise every ``sample_interval`` environment
         steps (None, the default: never; the authors' Atari code uses 250, without episode-end draws)
     :param resample_on_episode_end: redraw an environment's Thompson noise when its episode ends (the authors'
@@ -174,18 +240,34 @@ class SU(OffPolicyAlgorithm):
     :param posterior_decay: forgetting of the BLR statistics: before each observation, the earlier ones are weighted by
         ``1 - posterior_decay`` (0, the default: none, as the authors' tabular code; 1e-5 per sample in their Atari
         code), so ``Sigma`` reflects about the last ``1 / posterior_decay`` observations instead of shrinking for ever
+    :param decay_prior: with ``posterior_decay``, the prior's precision decays too (by the same factor per
+        observation), as in the authors' Atari code, whose precision ``I + sum phi phi^T`` decays as a whole: directions
+        that are no longer observed regain variance beyond the prior's. False (the default): the prior stays
+        ``N(0, prior_variance I)``
+    :param observe_warmup: add the rewards of the ``learning_starts`` warm-up (uniformly random actions, phi of the
+        untrained network) to the BLR statistics (True, the default); False leaves them out, as the authors' Atari code
+    :param bootstrap_weights: the w of the Q target and of ``pi_hat``'s means ``psi_tgt(s', a')^T w``: ``"target"``,
+        the target network's (the default), or ``"online"``, the trained w, as the authors' Atari code (target psi,
+        online w). Measured with the other defaults on CartPole-v1 (3e4 steps, tuning seeds 100 and 101, deterministic
+        evaluation over 20 episodes, ``benchmarks/su_defaults.py``): 106.4 and 104.8 with the target's w, 38.0 and 85.5
+        with the online w
+    :param q_bootstrap: the value at s' in the Q target: ``"expected_sarsa"``, ``sum_a' pi_hat psi_tgt(s', a')^T w``
+        (the authors' Atari code, the default), or ``"max"``, ``max_a' psi_tgt(s', a')^T w`` (their tabular code);
+        the successor-feature target follows ``pi_hat`` either way
     :param reward_loss: loss of the reward regression ``phi^T w ~ r``: ``"mse"`` (the authors' tabular code) or
         ``"huber"`` (their Atari code)
     :param detach_reward_features: phi(s, a) enters the successor-feature target detached (True, the authors' tabular
         code), or with its gradient, so that the successor-feature loss trains phi too (False, their Atari code)
-    :param max_grad_norm: The maximum value for the gradient clipping (None, the default: no clipping, as in the
-        authors' tabular code; 10 in their Atari code)
+    :param max_grad_norm: The maximum value for the gradient clipping (10, as SB3's DQN and the authors' Atari code;
+        None: no clipping, as their tabular code)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
-    :param policy_kwargs: additional arguments to be passed to the policy on creation (``reward_features_dim`` d = 20
-        as in the authors' Deep Sea spec, ``net_arch``, ``phi_net_arch``, ``psi_init``: see
-        :class:`~sb3_bdqn.su.policies.SUPolicy`)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation (``net_arch``, ``phi_net_arch``,
+        ``reward_features_dim``, ``psi_init``, ``normalize_reward_features``: see
+        :class:`~sb3_bdqn.su.policies.SUPolicy`). For SU's own policies, the arguments of ``DEFAULT_POLICY_KWARGS``
+        and DQN's torso (``net_arch=[64, 64]``, or ``[]`` after the Nature CNN) fill in what is not given; the
+        resolved arguments are the ones saved with the model.
     :param verbose: the verbosity level: 0 no output, 1 info, 2 debug
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
@@ -212,17 +294,17 @@ class SU(OffPolicyAlgorithm):
         env: GymEnv | str,
         learning_rate: float | Schedule = 1e-3,
         buffer_size: int = 1_000_000,
-        learning_starts: int = 0,
-        batch_size: int = 100,
+        learning_starts: int = 100,
+        batch_size: int = 32,
         tau: float = 1.0,
-        gamma: float = 1.0,
-        train_freq: int | tuple[int, str] = (1, "episode"),
-        gradient_steps: int = 40,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 4,
+        gradient_steps: int = 1,
         replay_buffer_class: type[ReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
-        target_update_interval: int = 1,
+        target_update_interval: int = 1_000,
         sample_interval: int | None = None,
         resample_on_episode_end: bool = True,
         prior_variance: float = 1.0,
@@ -237,7 +319,7 @@ class SU(OffPolicyAlgorithm):
         q_bootstrap: Literal["expected_sarsa", "max"] = "expected_sarsa",
         reward_loss: str = "mse",
         detach_reward_features: bool = True,
-        max_grad_norm: float | None = None,
+        max_grad_norm: float | None = 10,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -285,6 +367,7 @@ class SU(OffPolicyAlgorithm):
         ):
             raise ValueError(f"posterior_decay must lie in [0, 1), got {posterior_decay!r}")
 
+        policy_kwargs = self._default_policy_kwargs(policy, policy_kwargs)
         super().__init__(
             policy,
             env,
@@ -345,19 +428,34 @@ class SU(OffPolicyAlgorithm):
         if _init_setup_model:
             self._setup_model()
 
+    @classmethod
+    def _default_policy_kwargs(cls, policy: str | type[BasePolicy], policy_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+        """
+        The user's ``policy_kwargs`` over SU's defaults for its own policies (``DEFAULT_POLICY_KWARGS`` and DQN's
+        torso); other policy classes get them unchanged.
+        """
+        given = {} if policy_kwargs is None else dict(policy_kwargs)
+        policy_class = cls.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
+        if policy_class not in (MlpPolicy, CnnPolicy, MultiInputPolicy):
+            return given
+        extractor = given.get("features_extractor_class", NatureCNN if policy_class is CnnPolicy else None)
+        defaults = {**DEFAULT_POLICY_KWARGS, "net_arch": [] if extractor is NatureCNN else [64, 64]}
+        return {**copy.deepcopy(defaults), **given}
+
     def _setup_model(self) -> None:
         super()._setup_model()
-        assert isinstance(self.train_freq, TrainFreq)  # converted by the parent
-        if self.train_freq.unit == TrainFrequencyUnit.EPISODE and self.n_envs > 1:
-            raise ValueError(
-                f"train_freq={tuple(self.train_freq)} counts episodes, which SB3 allows with one environment only "
-                f"(got {self.n_envs}): pass train_freq as (k, 'step') or an int"
-            )
         self._create_aliases()
         # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996
         self.batch_norm_stats: list[th.Tensor] = get_parameters_by_name(self.su_net, ["running_"])
         self.batch_norm_stats_target: list[th.Tensor] = get_parameters_by_name(self.su_net_target, ["running_"])
         self.policy.posterior.reset(self.prior_variance, self.n_envs, self.covariance_scale)
+        if self.n_envs > self.target_update_interval:
+            warnings.warn(
+                "The number of environments used is greater than the target network "
+                f"update interval ({self.n_envs} > {self.target_update_interval}), "
+                "therefore the target network will be updated after each call to env.step() "
+                f"which corresponds to {self.n_envs} steps."
+            )
 
     def _create_aliases(self) -> None:
         self.su_net = self.policy.su_net
@@ -602,6 +700,39 @@ class SU(OffPolicyAlgorithm):
             self.resample_weights()
         return result
 
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        train_freq: TrainFreq,
+        replay_buffer: ReplayBuffer,
+        action_noise: ActionNoise | None = None,
+        learning_starts: int = 0,
+        log_interval: int | None = None,
+    ) -> RolloutReturn:
+        """
+        SB3's rollout; with an episode unit and several environments (which SB3 refuses), one step of all of them at a
+        time until ``train_freq.frequency`` episodes have ended in any of them, as one rollout for the callbacks.
+        """
+        if train_freq.unit != TrainFrequencyUnit.EPISODE or env.num_envs == 1:
+            return super().collect_rollouts(
+                env, callback, train_freq, replay_buffer, action_noise, learning_starts, log_interval
+            )
+        one_step = TrainFreq(1, TrainFrequencyUnit.STEP)
+        steps_only = _StepsOnly(callback)
+        callback.on_rollout_start()
+        n_steps = n_episodes = 0
+        while n_episodes < train_freq.frequency:
+            rollout = super().collect_rollouts(
+                env, steps_only, one_step, replay_buffer, action_noise, learning_starts, log_interval
+            )
+            n_steps += rollout.episode_timesteps
+            n_episodes += rollout.n_episodes
+            if not rollout.continue_training:
+                return RolloutReturn(n_steps, n_episodes, continue_training=False)
+        callback.on_rollout_end()
+        return RolloutReturn(n_steps, n_episodes, continue_training=True)
+
     def _excluded_save_params(self) -> list[str]:
         return [
             *super()._excluded_save_params(),
@@ -615,6 +746,23 @@ class SU(OffPolicyAlgorithm):
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
+
+
+class _StepsOnly(BaseCallback):
+    """Forwards the steps of one-step rollouts to ``callback``, not their start and end (one rollout of several)."""
+
+    def __init__(self, callback: BaseCallback) -> None:
+        super().__init__()
+        self.callback = callback
+
+    def update_locals(self, locals_: dict[str, Any]) -> None:
+        self.callback.update_locals(locals_)
+
+    def on_step(self) -> bool:
+        return self.callback.on_step()
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class SUPosteriorCallback(BaseCallback):
