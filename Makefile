@@ -16,8 +16,8 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[atari,minatar,zoo,benchmark,ray,test,docs]"
 	touch $@
 
-# The main job: train BDQN and SB3's DQN on CartPole-v1 (same seed, same budget: the preset's 1e5 steps) with
-# progress bars, then print both evaluations (deterministic, on a seeded evaluation env: reruns print the same returns).
+# The main job: train BDQN and SB3's DQN on CartPole-v1 (seeds 0, 1, 2, same budget: the preset's 1e5 steps) with
+# progress bars, then print each run's evaluation and, per algorithm, the median and range over the seeds.
 demo: setup
 	OMP_NUM_THREADS=1 $(BIN)/python examples/compare_dqn.py
 

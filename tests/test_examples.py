@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch as th
 import yaml
@@ -69,11 +70,19 @@ def run_example(cwd: Path, *args: str) -> list[str]:
 
 
 def test_compare_script_runs_and_evaluates_reproducibly(tmp_path):
-    trained = run_example(tmp_path, "--n-timesteps", "1200", "--seed", "3", "--save", str(tmp_path / "models"))
-    assert [line.split(":")[0] for line in trained] == ["BDQN  CartPole-v1", "DQN   CartPole-v1"]
-    assert all("over 3 episodes (seed 3, " in line for line in trained)
+    seeds = ("--seeds", "3", "4")
+    trained = run_example(tmp_path, "--n-timesteps", "1200", *seeds, "--save", str(tmp_path / "models"))
+    runs, summaries = trained[:4], trained[4:]
+    assert [line.split(":")[0] for line in runs] == ["BDQN  CartPole-v1"] * 2 + ["DQN   CartPole-v1"] * 2
+    assert ["(seed 3, " in line for line in runs] == [True, False, True, False]
+    assert all("over 3 episodes (seed " in line for line in runs)
+    # per algorithm, the median and range of the seeds' mean returns
+    for summary, pair in zip(summaries, (runs[:2], runs[2:]), strict=True):
+        means = sorted(float(line.split("evaluation return")[1].split("+/-")[0]) for line in pair)
+        spread = f"[min {means[0]:.1f}, max {means[1]:.1f}]"
+        assert summary.endswith(f"median evaluation return {np.median(means):6.1f} {spread} over seeds 3 4")
     # The evaluation env is seeded: evaluating the saved models again prints the same lines
-    assert run_example(tmp_path, "--load", str(tmp_path / "models")) == trained
+    assert run_example(tmp_path, "--load", str(tmp_path / "models"), *seeds) == trained
 
 
 EXAMPLES = ROOT / "examples"
