@@ -38,9 +38,9 @@ from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwo
 SelfSU = TypeVar("SelfSU", bound="SU")
 
 #: Heads that ``SU`` gives its own policies (``MlpPolicy``, ``CnnPolicy``, ``MultiInputPolicy``) under the user's
-#: ``policy_kwargs``: phi = ReLU(Linear(torso, d |A|)) with each phi(s, a) scaled to unit norm, d = 64 (the authors'
-#: Atari head size), psi with torch's initialisation. Plus DQN's torso: an MLP 64-64 after the features extractor,
-#: none after the Nature CNN.
+#: ``policy_kwargs``: ``phi = ReLU(Linear(torso, d * n_actions))`` with each ``phi(s, a)`` scaled to unit norm,
+#: ``d = 64`` (the authors' Atari head size), psi with torch's initialisation. Plus DQN's torso: an MLP 64-64 after the
+#: features extractor, none after the Nature CNN.
 DEFAULT_POLICY_KWARGS: dict[str, Any] = dict(
     phi_net_arch=[], reward_features_dim=64, psi_init=None, normalize_reward_features=True
 )
