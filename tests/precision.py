@@ -8,6 +8,8 @@ The standard model (Higham, "Accuracy and Stability of Numerical Algorithms", 2n
 has ``|fl(x^T y) - x^T y| <= gamma_n |x|^T |y|`` with ``gamma_n = n u / (1 - n u)`` (Thm 3.1 and section 3.1).
 """
 
+import copy
+import math
 from collections.abc import Iterable
 
 import numpy as np
@@ -129,3 +131,37 @@ def posterior_error(
     covariance = np.linalg.inv(precision)
     mean_error = 2 * np.abs(covariance) @ ((precision_error + factor_error) @ np.abs(mean) + rhs_error)
     return precision, mean, precision_error + factor_error + gamma(d, U64) * np.abs(chol) @ np.abs(chol).T, mean_error
+
+
+def float32_network_error(network: nn.Module, inputs: th.Tensor, head_fan_ins: Iterable[int] = ()) -> np.ndarray:
+    """
+    A bound on the float32 rounding error of ``network(inputs)``, for networks of linear maps (``Linear``, ``Conv2d``,
+    a final product with a weight matrix such as a BLR head) and ReLUs, as :func:`float32_mlp_error` derives it:
+    ``(sum over the linear maps of gamma_{fan-in + 1}) * m``, with ``m`` the output of the same network with every
+    weight, bias and input replaced by its absolute value (through ReLUs of non-negative inputs that network is
+    linear, so it computes the magnitudes ``|W| m_prev + |b|`` layer by layer). One more u for the image scaling (a
+    division by 255).
+
+    :param network: The network, e.g. a policy's ``q_net``
+    :param inputs: Observations as the network takes them
+    :param head_fan_ins: Fan-ins of linear maps that are not modules (e.g. ``W^T phi`` of a BLR head: d)
+    :return: float64 array of the output's shape
+    """
+    magnitude_network = copy.deepcopy(network)
+    with th.no_grad():
+        for tensor in [*magnitude_network.parameters(), *magnitude_network.buffers()]:
+            if tensor.is_floating_point():
+                tensor.abs_()
+        magnitude = magnitude_network(inputs.abs() if inputs.is_floating_point() else inputs).double()
+    fan_ins = list(head_fan_ins)
+    for module in network.modules():
+        if isinstance(module, nn.Linear):
+            fan_ins.append(module.in_features)
+        elif isinstance(module, nn.Conv2d):
+            fan_ins.append(module.in_channels // module.groups * math.prod(module.kernel_size))
+        elif len(list(module.children())) == 0 and any(True for _ in module.parameters(recurse=False)):
+            raise TypeError(f"no error bound for {type(module).__name__}")
+    relative = U32 + sum(gamma(n + 1, U32) for n in fan_ins)
+    # m itself is evaluated like the network (SB3 casts observations to float32): a sum of non-negative terms, it
+    # comes out at least (1 - relative) times the exact magnitude
+    return relative / (1 - relative) * magnitude.numpy()

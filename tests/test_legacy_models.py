@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch as th
+from precision import float32_network_error
 
 from sb3_bdqn import BDQN, DDQN, SU
 from sb3_bdqn.bdqn.policies import BDQNPolicy
@@ -13,8 +14,6 @@ from sb3_bdqn.common.torch_layers import MinAtarCNN
 from sb3_bdqn.su.policies import SUPolicy
 
 FIXTURES = Path(__file__).parent / "fixtures" / "legacy_models"
-# The Q-values were computed in float32 on another CPU: a few ulps of the largest value, per layer.
-RTOL = 64 * float(np.finfo(np.float32).eps)
 
 CASES = {
     "bdqn_cartpole": (BDQN, BDQNPolicy),
@@ -36,10 +35,19 @@ def test_legacy_model_loads_and_predicts_the_same(name: str) -> None:
     with th.no_grad():
         q_values = model.q_net(obs_tensor).numpy()
     reference = expected[f"{name}/q_values"]
-    np.testing.assert_allclose(q_values, reference, rtol=RTOL, atol=RTOL * float(np.abs(reference).max()))
+    # Both were computed in float32, the reference on another CPU (other kernels, other summation orders): each lies
+    # within the float32 rounding bound of the exact values (tests/precision.py), so they differ by at most twice it.
+    head = getattr(model.q_net, "blr_head", None)
+    head_fan_ins = [head.posterior_mean.shape[-1]] if head is not None else []
+    if isinstance(model.policy, SUPolicy):
+        head_fan_ins = [model.policy.su_net.reward_features_dim]
+    tolerance = 2 * float32_network_error(model.q_net, obs_tensor, head_fan_ins)
+    assert (np.abs(q_values - reference) <= tolerance).all()
+    # a small fraction of the Q-values themselves, so a model that predicts other values fails
+    assert tolerance.max() < 0.1 * np.abs(reference).max()
     actions, _ = model.predict(observations, deterministic=True)
     gaps = np.sort(reference, axis=1)
-    clear = gaps[:, -1] - gaps[:, -2] > 2 * RTOL * float(np.abs(reference).max())
+    clear = gaps[:, -1] - gaps[:, -2] > 2 * tolerance.max(axis=1)
     assert clear.any()
     np.testing.assert_array_equal(actions[clear], expected[f"{name}/actions"][clear])
     # Training goes on from the loaded state (optimizer state included)

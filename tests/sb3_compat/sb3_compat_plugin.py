@@ -29,17 +29,52 @@ import sb3_bdqn
 
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"bdqn": sb3_bdqn.BDQN, "su": sb3_bdqn.SU}
 
-# Test ids relative to the sdist's root, per algorithm: the reason each fails by design.
-_FOLDER_NAME = (
-    "the tensorboard run folder is named after the algorithm class (BDQN_1, SU_1), the test looks for DQN_1: "
-    "SB3's naming, by design"
+# Test ids relative to the sdist's root, per algorithm: why each fails.
+_FOLDER_NAME = "looks for the tensorboard run folder DQN_1: SB3 names it after the algorithm (BDQN_1, SU_1), by design"
+_EPSILON_GREEDY = (
+    "passes DQN's epsilon-greedy argument exploration_final_eps, which an algorithm that explores by Thompson "
+    "sampling does not have: a TypeError names it"
 )
 EXPECTED_FAILURES: dict[str, dict[str, str]] = {
     "bdqn": {
         "tests/test_callbacks.py::test_eval_callback_logs_are_written_with_the_correct_timestep": _FOLDER_NAME,
+        "tests/test_her.py::test_performance_her[10]": _EPSILON_GREEDY,
+        "tests/test_cnn.py::test_features_extractor_target_net[False-BDQN]": (
+            "after one gradient step a tau = 0.01 soft update must move every target tensor beyond th.allclose's "
+            "default tolerance (1e-8 + 1e-5 |x|); BDQN's step is the paper's RMSprop (centred, eps = 0.01), whose "
+            "first step moves the torso by at most 7e-5 here (most weights by ~1e-6), so the target moves by at most "
+            "7e-7. The update itself is exact: tests/test_soft_target_update.py"
+        ),
+        "tests/test_save_load.py::test_save_load_no_target_params": (
+            "simulates a DQN saved by SB3 < 2.4 by replacing the optimizer with Adam over online and target networks; "
+            "BDQN's optimizer is RMSprop and its set_parameters refuses an optimizer state saved by another optimizer "
+            "class with a ValueError that says so (torch would accept it and fail at the next step)"
+        ),
     },
     "su": {
         "tests/test_callbacks.py::test_eval_callback_logs_are_written_with_the_correct_timestep": _FOLDER_NAME,
+        "tests/test_her.py::test_performance_her[10]": _EPSILON_GREEDY,
+        "tests/test_n_step_replay.py::test_run[SU]": (
+            "n-step replay: SU's successor-feature target needs phi(s_k, a_k) at every step of an n-step return, which "
+            "SB3's n-step buffer does not keep, so SU refuses n_steps > 1 with a ValueError that says so"
+        ),
+        "tests/test_save_load.py::test_save_load[SU]": (
+            "writes U(0, 1) values into every state-dict tensor, the BLR's Gram matrix sum phi phi^T included, which "
+            "then is no Gram matrix (not positive semi-definite): learn()'s posterior refresh raises LinAlgError "
+            "(Cholesky fails) instead of sampling from a posterior that does not exist. Loading, predicting and "
+            "saving such a state work"
+        ),
+        "tests/test_cnn.py::test_features_extractor_target_net[False-SU]": (
+            "needs every online tensor to train away from the target on an image env whose rewards are all 0; from "
+            "SU's default w = 0 (the tabular code's, kept by measurement: benchmarks/su_weights_init.py) w and phi get "
+            "no gradient there (w = 0 is a fixed point, phi's gradient carries a factor w), so they rightly stay put; "
+            "with reward_weights_init='xavier' (the Atari code's) the test passes. The soft update itself is exact: "
+            "tests/test_soft_target_update.py"
+        ),
+        "tests/test_her.py::test_save_load[False-SU]": (
+            "as test_save_load.py::test_save_load[SU]: random values in the BLR's Gram matrix, which no data can "
+            "produce, make the next posterior refresh raise LinAlgError"
+        ),
     },
 }
 
