@@ -8,9 +8,10 @@ BDQN and SU need a ``Discrete`` action space (like DQN) and take any observation
 (``MlpPolicy``: ``Box``; ``CnnPolicy``: images; ``MultiInputPolicy``: ``Dict``). With ``n_envs > 1`` each
 environment acts on its own Thompson draw (BDQN here: redrawn every 100 steps; SU: when its episode ends).
 
-Training after every episode (``train_freq=(1, "episode")``, the SU authors' tabular Deep Sea setting) is only
-supported by SB3 with one environment: on a VecEnv give a step count (here 4, with 1 gradient step, as the Atari
-settings of both papers).
+Both train every 4 steps of the VecEnv (4 transitions from each env), 1 gradient step each time, as the Atari
+settings of both papers. SU also accepts the per-episode schedule of the authors' tabular Deep Sea code on a VecEnv
+(``train_freq=(1, "episode")``: after each episode that any env finishes), which SB3's own DQN refuses with
+``n_envs > 1``.
 """
 
 import argparse
@@ -99,7 +100,6 @@ ALGOS: dict[str, tuple[type[BaseAlgorithm], dict[str, Any]]] = {
             policy_kwargs=dict(
                 net_arch=[64, 64], phi_net_arch=[], reward_features_dim=32, psi_init=None, normalize_reward_features=True
             ),
-            # a step count, not (1, "episode"): SB3 trains per episode with a single env only
             train_freq=4,
             gradient_steps=1,
             sample_interval=None,
