@@ -59,6 +59,7 @@ pygments_style = "sphinx"
 
 html_theme = "sphinx_rtd_theme"
 html_static_path = ["_static"]
+html_css_files = ["css/tables.css"]
 html_title = f"sb3-bdqn {__version__}"
 htmlhelp_basename = "sb3bdqndoc"
 
