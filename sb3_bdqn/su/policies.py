@@ -411,8 +411,11 @@ class SUPolicy(BasePolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer.
         Adam and AdamW run torch's fused implementation unless these set ``fused`` or ``foreach``.
-    :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (Xavier-uniform,
-        their Atari code)
+    :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code, the default) or ``"xavier"``
+        (Xavier-uniform, their Atari code). Zero measured ahead: median episodes to solve Deep Sea N = 10 / 14 / 18
+        140 / 400 / 250 against 250 / 250 / 400, CartPole-v1 return after 2e4 steps 218 against 125 (medians over
+        3 and 5 seeds, ``benchmarks/results/su_weights_init``). With every reward 0, w = 0 is a fixed point and
+        phi does not train until a reward arrives.
     """
 
     su_net: SUNetwork
