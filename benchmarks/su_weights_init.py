@@ -73,14 +73,15 @@ def cartpole_run(seed: int, timesteps: int, init: str) -> dict[str, Any]:
     wall_clock = time.perf_counter() - start
     eval_env = gym.make("CartPole-v1")
     eval_env.reset(seed=seed + 1000)
-    mean, std = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
+    returns, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True, return_episode_rewards=True)
+    mean, std = float(np.mean(returns)), float(np.std(returns))
     return dict(
         task="CartPole-v1",
         init=init,
         seed=seed,
         timesteps=timesteps,
-        eval_return=round(float(mean), 1),
-        eval_std=round(float(std), 1),
+        eval_return=round(mean, 1),
+        eval_std=round(std, 1),
         wall_clock_s=round(wall_clock, 1),
     )
 
