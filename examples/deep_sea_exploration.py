@@ -40,7 +40,14 @@ ENV_ID = "DeepSea-v0"
 # hyperparams/su.yml, DeepSea-v0: the authors' tabular code (one-hot state, d = 20, 40 Adam steps per episode,
 # gamma 1, one Thompson draw per episode)
 SU_KWARGS: dict[str, Any] = dict(
-    policy_kwargs=dict(net_arch=[], phi_net_arch=[20], reward_features_dim=20, psi_init=1.0, normalize_reward_features=False),
+    policy_kwargs=dict(
+        net_arch=[],
+        phi_net_arch=[20],
+        reward_features_dim=20,
+        psi_init=1.0,
+        normalize_reward_features=False,
+        reward_weights_init="zero",
+    ),
     learning_rate=1e-3,
     buffer_size=1_000_000,
     learning_starts=0,
