@@ -10,6 +10,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv, SimpleMultiObsEnv
+from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.torch_layers import NatureCNN
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -61,18 +62,20 @@ def test_public_api():
 def test_mlp_cartpole_runs_and_logs():
     logged: dict[str, list[float]] = {}
 
-    class Spy(BaseCallback):
-        def _on_rollout_end(self) -> None:
-            for key, value in self.logger.name_to_value.items():
+    class Capture(KVWriter):
+        """What the logger writes at each dump."""
+
+        def write(self, key_values: dict, key_excluded: dict, step: int = 0) -> None:
+            for key, value in key_values.items():
                 logged.setdefault(key, []).append(value)
 
-        def _on_step(self) -> bool:
-            return True
-
     model = small_model(seed=0)
-    model.learn(600, callback=Spy())
+    model.set_logger(Logger(None, [Capture()]))
+    model.learn(600, log_interval=1)
     assert "train/loss" in logged
-    assert len(logged["rollout/thompson_disagreement"]) > 0
+    # Read from the device once per dump: a rate in [0, 1] for every dump after learning starts
+    rates = logged["rollout/thompson_disagreement"]
+    assert len(rates) > 0 and all(0.0 <= rate <= 1.0 for rate in rates)
     assert model.n_posterior_updates == expected_refreshes(600)
     assert model.n_posterior_failures == 0
 

@@ -213,6 +213,30 @@ def test_bdqn_train_reads_the_loss_once(monkeypatch):
     assert counter.counts["__bool__"] <= 1, counter.counts
 
 
+def test_bdqn_acting_makes_no_per_step_syncs(monkeypatch):
+    """
+    BDQN's acting path: one ``cpu()`` per environment step (the actions), the Thompson/mean disagreement read once per
+    log dump (4 dumps: 100-step episodes), not once per 4-step rollout; no training, no posterior refresh.
+    """
+    model = BDQN(
+        "MlpPolicy",
+        IdentityEnv(4, ep_length=100),
+        learning_starts=0,
+        train_freq=4,
+        gradient_steps=0,
+        batch_size=16,
+        posterior_warmup=False,
+        policy_kwargs=dict(net_arch=[16]),
+        seed=0,
+    )
+    counter = SyncCounter(monkeypatch)
+    counter.active = True
+    model.learn(400, log_interval=1)
+    counter.active = False
+    assert counter.counts["cpu"] <= 400 + 10, counter.counts
+    assert counter.counts["item"] + counter.counts["tolist"] + counter.counts["__bool__"] <= 10, counter.counts
+
+
 def test_bdqn_sampled_posterior_targets_take_a_hat_from_the_same_draw(monkeypatch):
     """
     posterior_target_weights='sample' (RLSVI): the refresh's targets are

@@ -237,7 +237,9 @@ class BDQN(OffPolicyAlgorithm):
         self.n_posterior_failures = 0
         self.posterior_update_pending = False
         self._n_action_calls = 0
-        self._action_pairs: list[th.Tensor] = []
+        # Thompson actions that differed from the mean-greedy ones (summed on the device) and actions compared
+        self._disagreements: th.Tensor | None = None
+        self._n_compared = 0
 
         if _init_setup_model:
             self._setup_model()
@@ -288,17 +290,27 @@ class BDQN(OffPolicyAlgorithm):
         with th.no_grad():
             actions, mean_actions = self.policy.thompson_actions(obs, self.policy.blr_head.thompson_weights, compare)
         if mean_actions is not None:
-            self._action_pairs.append(actions != mean_actions)  # counted in bulk: no device sync per step
+            # Summed on the device, read when the logs are written: no device sync per step
+            differing = (actions != mean_actions).sum()
+            self._disagreements = differing if self._disagreements is None else self._disagreements + differing
+            self._n_compared += actions.shape[0]
         action = actions.cpu().numpy()
         return action, action
 
     def pop_disagreement_rate(self) -> float | None:
         """Fraction of the sampled Thompson actions that differed from the mean-greedy action since the last call."""
-        if not self._action_pairs:
+        if self._disagreements is None or self._n_compared == 0:
             return None
-        rate = th.cat(self._action_pairs).float().mean().item()
-        self._action_pairs = []
+        rate = self._disagreements.item() / self._n_compared
+        self._disagreements, self._n_compared = None, 0
         return rate
+
+    def dump_logs(self) -> None:
+        """SB3's logs, with the Thompson/mean disagreement since the last dump (read here, not per step)."""
+        rate = self.pop_disagreement_rate()
+        if rate is not None:
+            self.logger.record("rollout/thompson_disagreement", rate)
+        super().dump_logs()
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """Train the torso with the double-DQN loss of Algorithm 1 line 12-14; the BLR weights stay fixed."""
@@ -576,7 +588,7 @@ class BDQN(OffPolicyAlgorithm):
             "feature_net_target",
             "q_net",
             "q_net_target",
-            "_action_pairs",
+            "_disagreements",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

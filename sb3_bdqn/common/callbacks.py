@@ -34,8 +34,6 @@ class ThompsonModel(Protocol):
 
     def resample_weights(self, indices: list[int] | None = None) -> None: ...
 
-    def pop_disagreement_rate(self) -> float | None: ...
-
 
 def crossed_multiple(num_timesteps: int, n_envs: int, period: int) -> bool:
     """Whether the last ``env.step()`` (``n_envs`` transitions) reached or passed a multiple of ``period``."""
@@ -80,8 +78,7 @@ class ThompsonSamplingCallback(BaseCallback):
     """
     Redraw the Thompson weights ``W ~ N(W_target, Cov)`` every ``model.sample_interval`` steps
     (T_sample, Algorithm 1 line 6-7), and, when ``model.resample_on_episode_end`` is set, also redraw the
-    weights of each environment whose episode just ended. Logs how often the Thompson action differed
-    from the mean-greedy action since the last rollout.
+    weights of each environment whose episode just ended.
     """
 
     model: ThompsonModel  # type: ignore[assignment]
@@ -95,8 +92,3 @@ class ThompsonSamplingCallback(BaseCallback):
             if ended.size > 0:
                 model.resample_weights(indices=ended.tolist())
         return True
-
-    def _on_rollout_end(self) -> None:
-        rate = self.model.pop_disagreement_rate()
-        if rate is not None:
-            self.logger.record("rollout/thompson_disagreement", rate)
