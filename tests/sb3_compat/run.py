@@ -4,7 +4,8 @@ Stable-Baselines3's own DQN tests, run with BDQN and with SU in DQN's place.
 The tests come from the source distribution of the installed SB3 version (PyPI's sdist holds ``tests/``), fetched
 once with ``pip download`` into a cache folder. Every test module of it that mentions ``DQN`` is run, once per
 algorithm, through ``sb3_compat_plugin`` (next to this file), which substitutes the algorithm, keeps the tests that
-exercise it and marks the listed expected failures. Exit status 0 when every kept test passes or fails as listed.
+exercise it and marks the listed expected failures. The tests that assert wall-clock speeds run after the others, one
+at a time. Exit status 0 when every kept test passes or fails as listed.
 
 Usage::
 
@@ -14,6 +15,7 @@ Usage::
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -21,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import pytest
 import stable_baselines3
 
 PLUGIN_DIR = Path(__file__).resolve().parent
@@ -62,7 +65,9 @@ def fetch_sb3_tests(cache: Path, version: str) -> Path:
             check=True,
         )
         (archive,) = Path(download).glob("*.tar.gz")
-        staging = Path(tempfile.mkdtemp(dir=cache.parent if cache.exists() else None))
+        cache.mkdir(parents=True, exist_ok=True)
+        # extracted beside the destination, then moved there in one step: an interrupted run leaves no partial copy
+        staging = Path(tempfile.mkdtemp(dir=cache))
         with tarfile.open(archive) as tar:
             members = [
                 m
@@ -71,7 +76,8 @@ def fetch_sb3_tests(cache: Path, version: str) -> Path:
             ]
             tar.extractall(staging, members=members, filter="data")
         (top,) = staging.iterdir()
-        root.parent.mkdir(parents=True, exist_ok=True)
+        if root.exists():
+            shutil.rmtree(root)
         top.rename(root)
         staging.rmdir()
     return root
@@ -112,16 +118,23 @@ def main() -> int:
             "-q",
             "-rfEX",
             "--durations=5",
-            *(["-n", args.workers] if args.workers != "0" else []),
-            *args.pytest_args,
         ]
-        if not args.pytest_args:
-            command.append("--sb3-compat-check-list")
-        print(f"SB3 {stable_baselines3.__version__} DQN tests with {algo}: {' '.join(command[3:])}", flush=True)
-        start = time.perf_counter()
-        result = subprocess.run(command, cwd=root, env=env, check=False)
-        print(f"{algo}: exit status {result.returncode} in {time.perf_counter() - start:.0f} s", flush=True)
-        status = status or result.returncode
+        workers = ["-n", args.workers] if args.workers != "0" else []
+        if args.pytest_args:
+            runs = [([*command, *workers, *args.pytest_args], False)]
+        else:
+            # the whole selection, in parallel, except the tests that time themselves: those after it, one at a time
+            runs = [
+                ([*command, *workers, "-m", "not sb3_compat_timing", "--sb3-compat-check-list"], False),
+                ([*command, "-m", "sb3_compat_timing"], True),
+            ]
+        for run, may_be_empty in runs:
+            print(f"SB3 {stable_baselines3.__version__} DQN tests with {algo}: {' '.join(run[3:])}", flush=True)
+            start = time.perf_counter()
+            returncode = subprocess.run(run, cwd=root, env=env, check=False).returncode
+            print(f"{algo}: exit status {returncode} in {time.perf_counter() - start:.0f} s", flush=True)
+            if not (may_be_empty and returncode == pytest.ExitCode.NO_TESTS_COLLECTED):
+                status = status or returncode
     return status
 
 

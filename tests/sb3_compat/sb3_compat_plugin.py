@@ -79,6 +79,11 @@ EXPECTED_FAILURES: dict[str, dict[str, str]] = {
 }
 
 
+#: Tests that assert wall-clock speeds (``time/fps``): marked ``sb3_compat_timing``, so that run.py runs them on their
+#: own, not beside other tests on the same cores.
+TIMING_TESTS = ("tests/test_logger.py::test_fps_logger",)
+
+
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption(
         "--sb3-compat-algo",
@@ -96,6 +101,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def pytest_configure(config: pytest.Config) -> None:
     algorithm = ALGORITHMS[config.getoption("--sb3-compat-algo")]
     config.stash[_ALGORITHM] = algorithm
+    config.addinivalue_line("markers", "sb3_compat_timing: asserts a wall-clock speed (run without other tests beside it)")
     stable_baselines3.DQN = algorithm  # type: ignore[misc,assignment]
 
 
@@ -143,6 +149,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         reason = expected.get(item.nodeid)
         if reason is not None:
             item.add_marker(pytest.mark.xfail(reason=reason, strict=True))
+        if item.nodeid.split("[")[0] in TIMING_TESTS:
+            item.add_marker(pytest.mark.sb3_compat_timing)
 
 
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
