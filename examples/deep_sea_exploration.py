@@ -22,6 +22,7 @@ checks that they stay equal to the yml files. One seed is an anecdote: the sweep
 """
 
 import argparse
+import copy
 import time
 from typing import Any
 
@@ -34,45 +35,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sb3_bdqn.envs  # noqa: F401  (registers DeepSea-v0)
 from sb3_bdqn import BDQN, SU
 from sb3_bdqn.envs import episodes_to_solve
+from sb3_bdqn.su import SU_DEEP_SEA_KWARGS
 
 ENV_ID = "DeepSea-v0"
 
-# hyperparams/su.yml, DeepSea-v0: the authors' tabular code (one-hot state, d = 20, 40 Adam steps per episode,
-# gamma 1, one Thompson draw per episode)
-SU_KWARGS: dict[str, Any] = dict(
-    policy_kwargs=dict(
-        net_arch=[],
-        phi_net_arch=[20],
-        reward_features_dim=20,
-        psi_init=1.0,
-        normalize_reward_features=False,
-        reward_weights_init="zero",
-    ),
-    learning_rate=1e-3,
-    buffer_size=1_000_000,
-    learning_starts=0,
-    batch_size=100,
-    gamma=1.0,
-    train_freq=(1, "episode"),
-    gradient_steps=40,
-    target_update_interval=1,
-    tau=1.0,
-    sample_interval=None,
-    resample_on_episode_end=True,
-    prior_variance=1.0,
-    noise_variance=1.0,
-    covariance_scale=1.0,
-    n_policy_samples=20,
-    policy_noise_scale=0.01,
-    posterior_decay=0.0,
-    decay_prior=False,
-    observe_warmup=True,
-    bootstrap_weights="target",
-    q_bootstrap="expected_sarsa",
-    reward_loss="mse",
-    detach_reward_features=True,
-    max_grad_norm=None,
-)
+# The authors' tabular Deep Sea settings (one-hot state, d = 20, 40 Adam steps per episode, gamma 1, one Thompson draw
+# per episode), also the DeepSea-v0 preset of hyperparams/su.yml
+SU_KWARGS: dict[str, Any] = copy.deepcopy(SU_DEEP_SEA_KWARGS)
 
 # hyperparams/bdqn.yml, DeepSea-v0: one Thompson draw of W per episode, a posterior refresh every 100 steps
 BDQN_KWARGS: dict[str, Any] = dict(

@@ -19,6 +19,7 @@ from torch.nn import functional as F
 from sb3_bdqn.bdqn.policies import BDQNPolicy, BLRQNetwork, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
 from sb3_bdqn.common import blr
 from sb3_bdqn.common.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback
+from sb3_bdqn.common.diagnostics import DisagreementCounter
 from sb3_bdqn.common.numerics import flushed_denormals
 
 SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
@@ -237,9 +238,7 @@ class BDQN(OffPolicyAlgorithm):
         self.n_posterior_failures = 0
         self.posterior_update_pending = False
         self._n_action_calls = 0
-        # Thompson actions that differed from the mean-greedy ones (summed on the device) and actions compared
-        self._disagreements: th.Tensor | None = None
-        self._n_compared = 0
+        self._disagreement = DisagreementCounter()
 
         if _init_setup_model:
             self._setup_model()
@@ -290,24 +289,14 @@ class BDQN(OffPolicyAlgorithm):
         with th.no_grad():
             actions, mean_actions = self.policy.thompson_actions(obs, self.policy.blr_head.thompson_weights, compare)
         if mean_actions is not None:
-            # Summed on the device, read when the logs are written: no device sync per step
-            differing = (actions != mean_actions).sum()
-            self._disagreements = differing if self._disagreements is None else self._disagreements + differing
-            self._n_compared += actions.shape[0]
+            # Counted on the device, read when the logs are written: no device sync per step
+            self._disagreement.add(actions, mean_actions)
         action = actions.cpu().numpy()
         return action, action
 
-    def pop_disagreement_rate(self) -> float | None:
-        """Fraction of the sampled Thompson actions that differed from the mean-greedy action since the last call."""
-        if self._disagreements is None or self._n_compared == 0:
-            return None
-        rate = self._disagreements.item() / self._n_compared
-        self._disagreements, self._n_compared = None, 0
-        return rate
-
     def dump_logs(self) -> None:
         """SB3's logs, with the Thompson/mean disagreement since the last dump (read here, not per step)."""
-        rate = self.pop_disagreement_rate()
+        rate = self._disagreement.pop()
         if rate is not None:
             self.logger.record("rollout/thompson_disagreement", rate)
         super().dump_logs()
@@ -588,7 +577,7 @@ class BDQN(OffPolicyAlgorithm):
             "feature_net_target",
             "q_net",
             "q_net_target",
-            "_disagreements",
+            "_disagreement",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

@@ -32,6 +32,7 @@ from torch.nn import functional as F
 
 from sb3_bdqn.common import blr
 from sb3_bdqn.common.callbacks import crossed_multiple
+from sb3_bdqn.common.diagnostics import DisagreementCounter
 from sb3_bdqn.common.numerics import flushed_denormals
 from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, near_maxima
 
@@ -416,9 +417,7 @@ class SU(OffPolicyAlgorithm):
         self._n_calls = 0
         # Schedule counter, pickled with the model: Thompson draws made, one per environment redrawn
         self.n_thompson_resamples = 0
-        # Thompson actions that differed from the mean-greedy ones (a device tensor: read when the logs are written)
-        self._disagreements: th.Tensor | None = None
-        self._n_compared = 0
+        self._disagreement = DisagreementCounter()
         self._n_action_calls = 0
         # phi(s, a) of the actions just taken, from the acting pass (None after uniformly random actions)
         self._acting_reward_features: th.Tensor | None = None
@@ -491,10 +490,8 @@ class SU(OffPolicyAlgorithm):
                 obs, self.policy.posterior.thompson_noise, compare
             )
         if mean_actions is not None:
-            # Summed on the device, read when the logs are written: no device sync per step
-            differing = (actions != mean_actions).sum()
-            self._disagreements = differing if self._disagreements is None else self._disagreements + differing
-            self._n_compared += actions.shape[0]
+            # Counted on the device, read when the logs are written: no device sync per step
+            self._disagreement.add(actions, mean_actions)
         action = actions.cpu().numpy()
         return action, action
 
@@ -558,17 +555,9 @@ class SU(OffPolicyAlgorithm):
         posterior.resample(indices=indices, covariance_scale=self.covariance_scale)
         self.n_thompson_resamples += self.n_envs if indices is None else len(indices)
 
-    def pop_disagreement_rate(self) -> float | None:
-        """Fraction of the sampled Thompson actions that differed from the mean-greedy action since the last call."""
-        if self._disagreements is None or self._n_compared == 0:
-            return None
-        rate = self._disagreements.item() / self._n_compared
-        self._disagreements, self._n_compared = None, 0
-        return rate
-
     def dump_logs(self) -> None:
         """SB3's logs, with the Thompson/mean disagreement and the posterior's diagnostics (read here, not per step)."""
-        rate = self.pop_disagreement_rate()
+        rate = self._disagreement.pop()
         if rate is not None:
             self.logger.record("rollout/thompson_disagreement", rate)
         posterior = self.policy.posterior
@@ -740,7 +729,7 @@ class SU(OffPolicyAlgorithm):
             "su_net_target",
             "q_net",
             "q_net_target",
-            "_disagreements",
+            "_disagreement",
             "_acting_reward_features",
         ]
 
