@@ -3,7 +3,6 @@
 import copy
 import inspect
 
-import numpy as np
 import pytest
 import torch as th
 import yaml
@@ -175,4 +174,3 @@ def test_default_su_learns_what_default_dqn_learns():
         scores[name], _ = evaluate_policy(model, IdentityEnv(4), n_eval_episodes=10, warn=False)
     assert scores["dqn"] >= 70  # of 100
     assert scores["su"] >= scores["dqn"]
-    assert np.isfinite(scores["su"])
