@@ -3,7 +3,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-SOURCES := sb3_bdqn tests benchmarks examples train.py enjoy.py record_video.py
+SOURCES := sb3_bdqn tests benchmarks examples docs/conf.py docs/_ext train.py enjoy.py record_video.py
 
 .PHONY: setup demo test test-numerics test-sb3-compat lint format check-codestyle type docs benchmark-overhead clean
 
