@@ -1,6 +1,9 @@
 """SU (and BDQN) options and guarantees that follow the authors' code: n-step refusal, bootstrap weights, max target,
 prior decay, warm-up observations, fresh draws at env resets, no per-step host syncs, RLSVI targets from one draw."""
 
+import contextlib
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 import torch as th
@@ -158,23 +161,24 @@ def test_fresh_draw_whenever_the_envs_are_reset(tmp_path):
     assert not th.equal(record.noise, saved)
 
 
-class SyncCounter:
-    """Counts the tensor methods that wait for the device (``item``, ``tolist``, ``cpu``, ``bool``) while active."""
+@contextlib.contextmanager
+def counted_syncs(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, int]]:
+    """Counts the tensor methods that wait for the device (``item``, ``tolist``, ``cpu``, ``bool``) inside the block."""
+    counts = dict.fromkeys(("item", "tolist", "cpu", "__bool__"), 0)
+    active = True
+    for name in counts:
+        original = getattr(th.Tensor, name)
 
-    METHODS = ("item", "tolist", "cpu", "__bool__")
+        def counted(tensor, *args, _name=name, _original=original, **kwargs):
+            if active:
+                counts[_name] += 1
+            return _original(tensor, *args, **kwargs)
 
-    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
-        self.counts = dict.fromkeys(self.METHODS, 0)
-        self.active = False
-        for name in self.METHODS:
-            original = getattr(th.Tensor, name)
-
-            def counted(tensor, *args, _name=name, _original=original, **kwargs):
-                if self.active:
-                    self.counts[_name] += 1
-                return _original(tensor, *args, **kwargs)
-
-            monkeypatch.setattr(th.Tensor, name, counted)
+        monkeypatch.setattr(th.Tensor, name, counted)
+    try:
+        yield counts
+    finally:
+        active = False
 
 
 def test_su_acting_and_training_make_no_per_step_syncs(monkeypatch):
@@ -184,12 +188,10 @@ def test_su_acting_and_training_make_no_per_step_syncs(monkeypatch):
     per dump: over 400 steps of 100-step episodes with 8 training rounds, a few dozen syncs, not one per step.
     """
     model = small_model(IdentityEnv(4, ep_length=100), learning_starts=0, train_freq=50, gradient_steps=3, seed=0)
-    counter = SyncCounter(monkeypatch)
-    counter.active = True
-    model.learn(400, log_interval=1)
-    counter.active = False
-    assert counter.counts["cpu"] <= 400 + 10, counter.counts
-    assert counter.counts["item"] + counter.counts["tolist"] + counter.counts["__bool__"] <= 40, counter.counts
+    with counted_syncs(monkeypatch) as counts:
+        model.learn(400, log_interval=1)
+    assert 400 <= counts["cpu"] <= 400 + 10, counts  # one per step: the actions
+    assert counts["item"] + counts["tolist"] + counts["__bool__"] <= 40, counts
 
 
 def test_su_refresh_refuses_non_finite_statistics():
@@ -205,12 +207,10 @@ def test_bdqn_train_reads_the_loss_once(monkeypatch):
     """BDQN's train keeps the per-step losses on the device and reads their mean once."""
     model = BDQN("MlpPolicy", "CartPole-v1", learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]), seed=0)
     model.learn(100)
-    counter = SyncCounter(monkeypatch)
-    counter.active = True
-    model.train(gradient_steps=20, batch_size=16)
-    counter.active = False
-    assert counter.counts["item"] + counter.counts["tolist"] <= 1, counter.counts
-    assert counter.counts["__bool__"] <= 1, counter.counts
+    with counted_syncs(monkeypatch) as counts:
+        model.train(gradient_steps=20, batch_size=16)
+    assert counts["item"] + counts["tolist"] <= 1, counts
+    assert counts["__bool__"] <= 1, counts
 
 
 def test_bdqn_acting_makes_no_per_step_syncs(monkeypatch):
@@ -229,12 +229,10 @@ def test_bdqn_acting_makes_no_per_step_syncs(monkeypatch):
         policy_kwargs=dict(net_arch=[16]),
         seed=0,
     )
-    counter = SyncCounter(monkeypatch)
-    counter.active = True
-    model.learn(400, log_interval=1)
-    counter.active = False
-    assert counter.counts["cpu"] <= 400 + 10, counter.counts
-    assert counter.counts["item"] + counter.counts["tolist"] + counter.counts["__bool__"] <= 10, counter.counts
+    with counted_syncs(monkeypatch) as counts:
+        model.learn(400, log_interval=1)
+    assert 400 <= counts["cpu"] <= 400 + 10, counts  # one per step: the actions
+    assert counts["item"] + counts["tolist"] + counts["__bool__"] <= 10, counts
 
 
 def test_bdqn_sampled_posterior_targets_take_a_hat_from_the_same_draw(monkeypatch):
