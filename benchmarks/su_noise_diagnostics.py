@@ -14,7 +14,8 @@ Variants of :class:`~sb3_bdqn.envs.DeepSea`: ``deterministic``; ``slip`` (a "rig
   reach without slips; ``P(draw=N)``: the fraction of draws that go right at every diagonal cell;
 - ``blr_draw_depth``: the same for draws centred on the BLR mean of w instead of the SGD-trained w;
 - ``gap@new``: at the first diagonal cell not yet reached, the mean of ``Q(right) - Q(left)`` under w and its
-  posterior std ``sqrt(dpsi^T Sigma dpsi)``;
+  posterior std ``sqrt(dpsi^T Sigma dpsi)``; ``r_std@new``: the posterior std of the reward of "right" there,
+  ``sqrt(phi^T Sigma phi)`` (the novelty phi itself carries, before psi propagates it), and ``|phi|`` its norm;
 - ``sgd_step``: the per-episode change of w in posterior-std units, ``sqrt(dw^T Sigma^-1 dw / d)`` (a draw's noise
   has 1); ``w_vs_blr``: how far the SGD w sits from the BLR mean in the same units;
 - ``H(pi_hat)``: mean entropy (nats; ln 2 = 0.69 is a coin) of pi_hat at the diagonal cells reached so far;
@@ -119,8 +120,8 @@ class NoiseDiagnostics(BaseCallback):
         if len(self.depths) % self.window:
             return
         with th.no_grad():
-            _, psi = model.su_net.features(self.diagonal)
-        psi = psi.to(th.float64)
+            phi, psi = model.su_net.features(self.diagonal)
+        phi, psi = phi.to(th.float64), psi.to(th.float64)
         rows = th.arange(psi.shape[0])
         dpsi = psi[rows, self.right] - psi[rows, 1 - self.right]  # (N, d)
         zero = th.zeros_like(mean)
@@ -131,6 +132,8 @@ class NoiseDiagnostics(BaseCallback):
         new = min(reached, psi.shape[0] - 1)
         gap_mean = float(dpsi[new] @ weights)
         gap_std = float(blr.predictive_std(chol, dpsi[new : new + 1], th.zeros(1, dtype=th.long))[0])
+        phi_new = phi[new, self.right[new]].unsqueeze(0)
+        reward_std = float(blr.predictive_std(chol, phi_new, th.zeros(1, dtype=th.long))[0])
         # pi_hat as the agent estimates it (its own centre, spread and kind of draws), from the target network's w
         target_weights = model.su_net_target.reward_weights.detach()
         probabilities = model.policy_probabilities(psi.to(th.float32), target_weights)[: reached + 1]
@@ -145,6 +148,8 @@ class NoiseDiagnostics(BaseCallback):
             blr_draw_depth=float(blr_depths.mean()),
             gap_new_mean=gap_mean,
             gap_new_std=gap_std,
+            reward_std_new=reward_std,
+            phi_norm_new=float(phi_new.norm()),
             sgd_step=float(np.mean(self.sgd_steps[recent])) if self.sgd_steps else float("nan"),
             w_vs_blr=self._whitened(weights - mean[0], chol),
             entropy=entropy,
@@ -154,7 +159,8 @@ class NoiseDiagnostics(BaseCallback):
         print(
             f"ep {row['episode']:5d} depth {row['depth']:5.2f} treasures {row['treasures']:3d} | draw_depth "
             f"{row['draw_depth']:5.2f} P(draw=N) {row['p_draw_n']:.2f} blr_draw_depth {row['blr_draw_depth']:5.2f} | "
-            f"gap@new {gap_mean:+.3f} +- {gap_std:.3f} (k={new}) | sgd_step {row['sgd_step']:.2f} w_vs_blr "
+            f"gap@new {gap_mean:+.3f} +- {gap_std:.3f} (k={new}) r_std@new {reward_std:.3f} |phi| "
+            f"{row['phi_norm_new']:.2f} | sgd_step {row['sgd_step']:.2f} w_vs_blr "
             f"{row['w_vs_blr']:.2f} | H(pi_hat) {entropy:.2f} | bad {row['bad']:.3f}",
             flush=True,
         )

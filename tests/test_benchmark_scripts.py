@@ -55,7 +55,7 @@ def test_su_noise_diagnostics_prints_a_window_line_and_the_summary():
     output = subprocess.run(command, check=True, capture_output=True, text=True, timeout=300).stdout.splitlines()
     windows = [line for line in output if line.startswith("ep ")]
     assert [line.split()[1] for line in windows] == ["20", "40"]
-    assert all("H(pi_hat)" in line and "w_vs_blr" in line for line in windows)
+    assert all("H(pi_hat)" in line and "w_vs_blr" in line and "r_std@new" in line for line in windows)
     import json
 
     summary = json.loads(output[-1])
