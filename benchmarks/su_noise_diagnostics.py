@@ -16,6 +16,8 @@ Variants of :class:`~sb3_bdqn.envs.DeepSea`: ``deterministic``; ``slip`` (a "rig
 - ``gap@new``: at the first diagonal cell not yet reached, the mean of ``Q(right) - Q(left)`` under w and its
   posterior std ``sqrt(dpsi^T Sigma dpsi)``; ``r_std@new``: the posterior std of the reward of "right" there,
   ``sqrt(phi^T Sigma phi)`` (the novelty phi itself carries, before psi propagates it), and ``|phi|`` its norm;
+- ``|phi| seen/unseen``: the mean norm of phi(s, a) over the reachable cells (column <= row) visited so far and over
+  those never visited (features the reward regression never saw a target for);
 - ``sgd_step``: the per-episode change of w in posterior-std units, ``sqrt(dw^T Sigma^-1 dw / d)`` (a draw's noise
   has 1); ``w_vs_blr``: how far the SGD w sits from the BLR mean in the same units;
 - ``H(pi_hat)``: mean entropy (nats; ln 2 = 0.69 is a coin) of pi_hat at the diagonal cells reached so far;
@@ -76,6 +78,12 @@ class NoiseDiagnostics(BaseCallback):
         for k in range(size):
             diagonal[k, k, k] = 1.0
         self.diagonal = diagonal
+        self.visited = np.zeros((size, size), dtype=bool)
+        self.visited[0, 0] = True
+        rows, columns = np.tril_indices(size)
+        self.cells = th.zeros(len(rows), size, size)
+        self.cells[th.arange(len(rows)), th.as_tensor(rows), th.as_tensor(columns)] = 1.0
+        self.cell_index = (rows, columns)
         self.right = th.as_tensor(np.array([env.action_mapping[k, k] for k in range(size)]), dtype=th.long)
 
     def _posterior(self) -> tuple[th.Tensor, th.Tensor]:
@@ -96,6 +104,9 @@ class NoiseDiagnostics(BaseCallback):
         return first.float()
 
     def _on_step(self) -> bool:
+        row, column = self.env.position
+        if row < self.env.size:
+            self.visited[row, column] = True
         for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
             if done:
                 self.depths.append(int(info["diagonal_depth"]))
@@ -133,6 +144,9 @@ class NoiseDiagnostics(BaseCallback):
         gap_mean = float(dpsi[new] @ weights)
         gap_std = float(blr.predictive_std(chol, dpsi[new : new + 1], th.zeros(1, dtype=th.long))[0])
         phi_new = phi[new, self.right[new]].unsqueeze(0)
+        with th.no_grad():
+            cell_norms = model.su_net.features(self.cells)[0].norm(dim=-1).mean(dim=-1).numpy()
+        seen = self.visited[self.cell_index]
         reward_std = float(blr.predictive_std(chol, phi_new, th.zeros(1, dtype=th.long))[0])
         # pi_hat as the agent estimates it (its own centre, spread and kind of draws), from the target network's w
         target_weights = model.su_net_target.reward_weights.detach()
@@ -150,6 +164,8 @@ class NoiseDiagnostics(BaseCallback):
             gap_new_std=gap_std,
             reward_std_new=reward_std,
             phi_norm_new=float(phi_new.norm()),
+            phi_norm_seen=float(cell_norms[seen].mean()),
+            phi_norm_unseen=float(cell_norms[~seen].mean()) if (~seen).any() else float("nan"),
             sgd_step=float(np.mean(self.sgd_steps[recent])) if self.sgd_steps else float("nan"),
             w_vs_blr=self._whitened(weights - mean[0], chol),
             entropy=entropy,
@@ -160,7 +176,8 @@ class NoiseDiagnostics(BaseCallback):
             f"ep {row['episode']:5d} depth {row['depth']:5.2f} treasures {row['treasures']:3d} | draw_depth "
             f"{row['draw_depth']:5.2f} P(draw=N) {row['p_draw_n']:.2f} blr_draw_depth {row['blr_draw_depth']:5.2f} | "
             f"gap@new {gap_mean:+.3f} +- {gap_std:.3f} (k={new}) r_std@new {reward_std:.3f} |phi| "
-            f"{row['phi_norm_new']:.2f} | sgd_step {row['sgd_step']:.2f} w_vs_blr "
+            f"{row['phi_norm_new']:.2f} |phi| seen/unseen {row['phi_norm_seen']:.2f}/{row['phi_norm_unseen']:.2f} | "
+            f"sgd_step {row['sgd_step']:.2f} w_vs_blr "
             f"{row['w_vs_blr']:.2f} | H(pi_hat) {entropy:.2f} | bad {row['bad']:.3f}",
             flush=True,
         )
