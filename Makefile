@@ -30,7 +30,7 @@ test: setup
 # tolerances are rounding-error bounds (tests/precision.py), so they hold whatever kernels run them.
 NUMERICAL_TESTS := tests/test_blr.py tests/test_numerics.py tests/test_legacy_models.py tests/test_train_and_targets.py \
 	tests/test_su.py::test_posterior_matches_numpy_closed_form tests/test_su.py::test_posterior_decay_weights_observations_by_age \
-	tests/test_su.py::test_q_std_matches_numpy
+	tests/test_su.py::test_q_std_matches_numpy tests/test_bdqn.py::test_posterior_update_follows_equation_5_and_9
 test-numerics: setup
 	for kernels in "ATEN_CPU_CAPABILITY=default MKL_CBWR=COMPATIBLE" "ATEN_CPU_CAPABILITY=avx2"; do \
 		if [ "$$kernels" = "ATEN_CPU_CAPABILITY=avx2" ] && ! grep -qw avx2 /proc/cpuinfo 2>/dev/null; then continue; fi; \

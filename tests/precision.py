@@ -85,6 +85,7 @@ def posterior_error(
     prior_variance: float,
     noise_variance: float,
     weights: np.ndarray | None = None,
+    target_errors: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
     The BLR posterior ``P = I / s_p^2 + Phi^T W Phi / s_n^2``, ``mu = P^-1 Phi^T W y / s_n^2`` (W = diag(weights))
@@ -92,8 +93,8 @@ def posterior_error(
     factor of P) and mu may lie from them, when the features it saw differ from ``features`` by at most
     ``feature_errors`` and it accumulates and factorises in float64.
 
-    - Features: ``|Phi'^T W Phi' - Phi^T W Phi| <= 2 |Phi|^T W D + D^T W D`` (D the feature error bound), and
-      ``|Phi'^T W y - Phi^T W y| <= D^T W |y|``.
+    - Features and targets: ``|Phi'^T W Phi' - Phi^T W Phi| <= 2 |Phi|^T W D + D^T W D`` (D the feature error
+      bound), and ``|Phi'^T W y' - Phi^T W y| <= D^T W |y| + (|Phi| + D)^T W E`` (E the target error bound).
     - Accumulating n rows in float64 (either side: implementation or reference): ``gamma_n`` times the magnitudes
       ``|Phi|^T W |Phi|`` and ``|Phi|^T W |y|``, for each of the two.
     - Cholesky and its triangular solves (Higham Thm 10.3, 10.4): backward error ``gamma_{3d + 1} |L| |L^T|``, on each
@@ -107,6 +108,7 @@ def posterior_error(
     :param prior_variance: s_p^2
     :param noise_variance: s_n^2
     :param weights: Per-row weights (forgetting), default 1
+    :param target_errors: E, bound on the error of the targets the implementation saw, shape (n,); default 0
     :return: ``(precision, mean, precision_error, mean_error)``: P, mu and the bounds on ``|L L^T - P|`` and
         ``|mu' - mu|``
     """
@@ -123,7 +125,9 @@ def posterior_error(
     ) / noise_variance
     rhs_error = (
         (feature_errors * w[:, None]).T @ np.abs(targets) + 2 * gamma(n, U64) * np.abs(weighted).T @ np.abs(targets)
-    ) / (noise_variance)
+    ) / noise_variance
+    if target_errors is not None:
+        rhs_error += ((np.abs(features) + feature_errors) * w[:, None]).T @ target_errors / noise_variance
     # the factor's own backward error, on both sides, from |L| |L^T| of the exact factor (the computed one is within u of it)
     chol = np.linalg.cholesky(precision)
     factor_error = 2 * gamma(3 * d + 1, U64) * np.abs(chol) @ np.abs(chol).T

@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from precision import U32, U64, float32_network_error, gamma, posterior_error
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -208,6 +209,11 @@ def test_predict_semantics():
 
 
 def test_posterior_update_follows_equation_5_and_9():
+    """
+    The refreshed posterior is Eq. 5's closed form on the batch's features and Eq. 9's targets, within the rounding
+    bounds of tests/precision.py: the features and targets the update computes in float32 lie within their float32
+    error bounds of the reference's, and the float64 algebra within its own (any CPU, any kernel).
+    """
     model = small_model(seed=3)
     model.learn(200)
     head = model.policy.blr_head
@@ -215,33 +221,63 @@ def test_posterior_update_follows_equation_5_and_9():
     batch = model.replay_buffer.sample(120)
     model.replay_buffer.sample = lambda n, env=None: batch  # type: ignore[method-assign]
     model.posterior_batch_size = 120
+    d = head.features_dim
     with th.no_grad():
         phi = model.feature_net(batch.observations).double().numpy()
-        next_phi = model.feature_net(batch.next_observations)
-        next_actions = (next_phi @ head.thompson_weights[0].T).argmax(dim=1)
-        next_target = (model.feature_net_target(batch.next_observations) @ head.posterior_mean.T).gather(
-            1, next_actions[:, None]
-        )
-        targets = (batch.rewards + (1 - batch.dones) * model.gamma * next_target).double().numpy().ravel()
+        phi_errors = float32_network_error(model.feature_net, batch.observations)
+        # a_hat: argmax of the current draw at x' (Eq. 9); each row's choice must be clear of the rounding
+        next_phi = model.feature_net(batch.next_observations).double()
+        next_phi_errors = float32_network_error(model.feature_net, batch.next_observations)
+        draw = head.thompson_weights[0].double()
+        next_q = (next_phi @ draw.T).numpy()
+        next_q_errors = next_phi_errors @ draw.abs().T.numpy() + gamma(d, U32) * next_phi.abs().numpy() @ draw.abs().T.numpy()
+        ordered = np.sort(next_q, axis=1)
+        assert (ordered[:, -1] - ordered[:, -2] > 2 * next_q_errors.max(axis=1)).all(), "a near tie in a_hat"
+        next_actions = next_q.argmax(axis=1)
+        target_phi = model.feature_net_target(batch.next_observations).double().numpy()
+        target_phi_errors = float32_network_error(model.feature_net_target, batch.next_observations)
+        target_weights = head.posterior_mean.double().numpy()[next_actions]  # W_target[a_hat], (n, d)
+        value = (target_phi * target_weights).sum(axis=1)
+        value_errors = (target_phi_errors * np.abs(target_weights)).sum(axis=1) + gamma(d, U32) * (
+            np.abs(target_phi) * np.abs(target_weights)
+        ).sum(axis=1)
+        rewards, not_done = batch.rewards.double().numpy().ravel(), 1 - batch.dones.double().numpy().ravel()
+        targets = rewards + not_done * model.gamma * value
+        # r + gamma (1 - d) v in float32: the propagated error of v, three roundings of the sum and product
+        target_errors = not_done * model.gamma * value_errors + gamma(3, U32) * (np.abs(rewards) + np.abs(targets))
     actions = batch.actions.numpy().ravel()
     model.update_posterior()
     for action in range(2):
-        x, y = phi[actions == action], targets[actions == action]
-        precision = x.T @ x / model.noise_variance + np.eye(16) / model.prior_variance
-        expected_mean = np.linalg.solve(precision, x.T @ y / model.noise_variance)
-        np.testing.assert_allclose(head.posterior_mean[action].numpy(), expected_mean, rtol=1e-4, atol=1e-6)
-        np.testing.assert_allclose(
-            (head.precision_cholesky[action] @ head.precision_cholesky[action].T).numpy(), precision, rtol=1e-5
+        rows = actions == action
+        precision, mean, precision_error, mean_error = posterior_error(
+            phi[rows],
+            phi_errors[rows],
+            targets[rows],
+            model.prior_variance,
+            model.noise_variance,
+            target_errors=target_errors[rows],
         )
+        chol = head.precision_cholesky[action].double().numpy()
+        assert (np.abs(head.posterior_mean[action].double().numpy() - mean) <= mean_error).all()
+        assert (np.abs(chol @ chol.T - precision) <= precision_error).all()
+        # the bounds are far below what a wrong posterior moves: a noise variance 1% off
+        wrong = posterior_error(phi[rows], phi_errors[rows], targets[rows], model.prior_variance, 1.01 * model.noise_variance)
+        assert (np.abs(wrong[1] - mean) > 100 * mean_error).any()
     # W_target is the posterior mean
     assert head.target_weights is head.posterior_mean
     assert model.logger.name_to_value["posterior/batch_size"] == 120
     assert model.logger.name_to_value["posterior/predictive_std"] > 0
-    prior_trace = 16 / model.prior_variance
-    expected_share = max(
-        prior_trace / (prior_trace + np.square(phi[actions == a]).sum() / model.noise_variance) for a in range(2)
-    )
-    np.testing.assert_allclose(model.logger.name_to_value["posterior/prior_share"], expected_share, rtol=1e-5)
+    # prior share: tr(I / s_p^2) / tr(precision), the largest over actions; the data trace within the feature bound
+    prior_trace = d / model.prior_variance
+    shares, share_errors = [], []
+    for action in range(2):
+        rows = actions == action
+        data_trace = np.square(phi[rows]).sum() / model.noise_variance
+        trace_error = (2 * np.abs(phi[rows]) * phi_errors[rows] + phi_errors[rows] ** 2).sum() / model.noise_variance
+        trace_error += 2 * gamma(int(rows.sum()) * d, U64) * data_trace
+        shares.append(prior_trace / (prior_trace + data_trace))
+        share_errors.append(prior_trace * trace_error / (prior_trace + data_trace - trace_error) ** 2)
+    assert abs(model.logger.name_to_value["posterior/prior_share"] - max(shares)) <= max(share_errors) + gamma(4, U64)
 
 
 def test_gradient_reaches_torso_only():
