@@ -150,6 +150,24 @@ def test_miniature_sweep_from_a_source_checkout_and_zoo_plots(
     pd.testing.assert_series_equal(rerun["wall_clock_s"], results["wall_clock_s"])
 
 
+def test_a_sweep_adds_to_the_folders_results(tmp_path: Path) -> None:
+    """Rows of runs outside the sweep's plan (an earlier sweep into the folder) stay in results.csv and summary.md."""
+    out = tmp_path / "bench"
+    out.mkdir()
+    earlier: dict[str, object] = dict.fromkeys(benchmark.RESULT_COLUMNS)
+    earlier.update(algo="dqn", env="CartPole-v1", env_id="CartPole-v1", env_kwargs="{}", seed=4, budget=1000)
+    earlier.update(final_eval_mean=9.5, train_return_last10pct=9.0, wall_clock_s=3.0, status="done", run_dir="gone")
+    planned = {**earlier, "env": "DeepSea-v0@size=5", "env_id": "DeepSea-v0", "seed": 0, "final_eval_mean": -1.0}
+    benchmark.write_csv([earlier, planned], out / "results.csv")
+    # --analyze-only over DeepSea size 5, seed 0, which has no finished run: its old row goes, CartPole's stays
+    assert benchmark.main(["--algos", "dqn", "--envs", "DeepSea-v0@size=5", "--seeds", "0", "--out", str(out),
+                           "--analyze-only"]) == 0  # fmt: skip
+    results = pd.read_csv(out / "results.csv")
+    assert results[["algo", "env", "seed", "final_eval_mean"]].values.tolist() == [["dqn", "CartPole-v1", 4, 9.5]]
+    summary = (out / "summary.md").read_text()
+    assert "## CartPole-v1" in summary and "| dqn | 1 | 1000 | 9.5 [9.5, 9.5]" in summary
+
+
 @pytest.mark.parametrize(
     "bad",
     [["--jobs", "0"], ["--seeds", "-1"], ["--backend", "slurm"], ["--ray-address", "x"], ["--envs", "NoSuchEnv-v0"],

@@ -19,7 +19,8 @@ Layout of ``OUT`` (the zoo's own, so that ``python -m rl_zoo3.plots.all_plots -f
   succeeds (a failed run stays there with its ``train.log``). A rerun skips the finished runs and starts the others
   afresh.
 * ``OUT/results.csv`` (one row per run, with the DeepSea scores) and ``OUT/summary.md`` (per environment, IQM over
-  seeds with rliable's stratified-bootstrap 95% CIs: numbers the zoo's plotting scripts only draw).
+  seeds with rliable's stratified-bootstrap 95% CIs: numbers the zoo's plotting scripts only draw). The rows of
+  earlier sweeps into the same folder over other runs (more environments or seeds later) are kept.
 
 Learning curves, bootstrap bands and rliable's aggregate plots come from the zoo's plotting scripts on ``OUT/logs``
 (documentation: guide/rl_zoo, "Sweeps and plots"). ``--backend ray`` runs the training processes as Ray tasks (a local
@@ -591,6 +592,26 @@ def _scores(table: Any, algo: str, column: str) -> np.ndarray:
     return values.reshape(-1, 1)
 
 
+def rows_outside(path: Path, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+    """
+    The rows of an existing ``results.csv`` whose runs are not in this sweep's plan (an earlier sweep into the same
+    folder, over other environments, seeds or algorithms), so that a sweep adds to the folder's table instead of
+    replacing it; those rows are kept as they are, even where their logs are no longer there.
+
+    :param path: the folder's ``results.csv`` (may not exist)
+    :param runs: the runs of this sweep
+    :return: the other runs' rows, in their order
+    """
+    if not path.is_file():
+        return []
+    import pandas as pd
+
+    planned = {(run.algo, run.env.label, run.seed) for run in runs}
+    table = pd.read_csv(path).astype(object)
+    rows = table.where(table.notna(), None).to_dict("records")
+    return [row for row in rows if (row["algo"], row["env"], int(row["seed"])) not in planned]
+
+
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
     """
     :param rows: per-run rows
@@ -738,6 +759,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 run_local(runs, args.num_threads, zoo_args, args.jobs, on_row)
         rows = [finished[index] for index in range(len(runs))]  # in plan order
 
+    earlier = rows_outside(args.out / "results.csv", runs)
+    if earlier:
+        print(f"results.csv keeps {len(earlier)} rows of runs outside this sweep")
+        envs = list(dict.fromkeys([EnvSpec.parse(row["env"]) for row in earlier] + envs))
+    rows = earlier + rows
     write_csv(rows, args.out / "results.csv")
     write_summary(rows, envs, args.out / "summary.md", args.bootstrap_reps)
     failed = [row for row in rows if not str(row.get("status", "")).startswith("done")]
