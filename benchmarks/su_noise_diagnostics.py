@@ -17,7 +17,8 @@ Variants of :class:`~sb3_bdqn.envs.DeepSea`: ``deterministic``; ``slip`` (a "rig
   posterior std ``sqrt(dpsi^T Sigma dpsi)``; ``r_std@new``: the posterior std of the reward of "right" there,
   ``sqrt(phi^T Sigma phi)`` (the novelty phi itself carries, before psi propagates it), and ``|phi|`` its norm;
 - ``|phi| seen/unseen``: the mean norm of phi(s, a) over the reachable cells (column <= row) visited so far and over
-  those never visited (features the reward regression never saw a target for);
+  those never visited (features the reward regression never saw a target for); ``|w|``: the norm of the trained w
+  (``phi^T w`` is unchanged by ``phi -> c phi, w -> w / c``, but the prior on w is not);
 - ``sgd_step``: the per-episode change of w in posterior-std units, ``sqrt(dw^T Sigma^-1 dw / d)`` (a draw's noise
   has 1); ``w_vs_blr``: how far the SGD w sits from the BLR mean in the same units;
 - ``H(pi_hat)``: mean entropy (nats; ln 2 = 0.69 is a coin) of pi_hat at the diagonal cells reached so far;
@@ -168,6 +169,7 @@ class NoiseDiagnostics(BaseCallback):
             phi_norm_unseen=float(cell_norms[~seen].mean()) if (~seen).any() else float("nan"),
             sgd_step=float(np.mean(self.sgd_steps[recent])) if self.sgd_steps else float("nan"),
             w_vs_blr=self._whitened(weights - mean[0], chol),
+            w_norm=float(weights.norm()),
             entropy=entropy,
             bad=float(np.mean(self.bad)),
         )
@@ -177,8 +179,8 @@ class NoiseDiagnostics(BaseCallback):
             f"{row['draw_depth']:5.2f} P(draw=N) {row['p_draw_n']:.2f} blr_draw_depth {row['blr_draw_depth']:5.2f} | "
             f"gap@new {gap_mean:+.3f} +- {gap_std:.3f} (k={new}) r_std@new {reward_std:.3f} |phi| "
             f"{row['phi_norm_new']:.2f} |phi| seen/unseen {row['phi_norm_seen']:.2f}/{row['phi_norm_unseen']:.2f} | "
-            f"sgd_step {row['sgd_step']:.2f} w_vs_blr "
-            f"{row['w_vs_blr']:.2f} | H(pi_hat) {entropy:.2f} | bad {row['bad']:.3f}",
+            f"sgd_step {row['sgd_step']:.2f} w_vs_blr {row['w_vs_blr']:.2f} |w| {row['w_norm']:.2f} | "
+            f"H(pi_hat) {entropy:.2f} | bad {row['bad']:.3f}",
             flush=True,
         )
 
