@@ -150,22 +150,50 @@ def test_miniature_sweep_from_a_source_checkout_and_zoo_plots(
     pd.testing.assert_series_equal(rerun["wall_clock_s"], results["wall_clock_s"])
 
 
+def earlier_row(**values: object) -> dict[str, object]:
+    row: dict[str, object] = dict.fromkeys(benchmark.RESULT_COLUMNS)
+    row.update(algo="dqn", env="CartPole-v1", env_id="CartPole-v1", env_kwargs="{}", seed=4, budget=1000)
+    row.update(final_eval_mean=9.5, train_return_last10pct=9.0, wall_clock_s=3.0, status="done", run_dir="gone")
+    row.update(values)
+    return row
+
+
 def test_a_sweep_adds_to_the_folders_results(tmp_path: Path) -> None:
-    """Rows of runs outside the sweep's plan (an earlier sweep into the folder) stay in results.csv and summary.md."""
+    """
+    Rows of runs the sweep has no row for (earlier sweeps into the folder) stay in results.csv and summary.md, even
+    failed ones, which do not make this sweep fail; a row of this sweep replaces the earlier row of its run.
+    """
     out = tmp_path / "bench"
     out.mkdir()
-    earlier: dict[str, object] = dict.fromkeys(benchmark.RESULT_COLUMNS)
-    earlier.update(algo="dqn", env="CartPole-v1", env_id="CartPole-v1", env_kwargs="{}", seed=4, budget=1000)
-    earlier.update(final_eval_mean=9.5, train_return_last10pct=9.0, wall_clock_s=3.0, status="done", run_dir="gone")
-    planned = {**earlier, "env": "DeepSea-v0@size=5", "env_id": "DeepSea-v0", "seed": 0, "final_eval_mean": -1.0}
-    benchmark.write_csv([earlier, planned], out / "results.csv")
-    # --analyze-only over DeepSea size 5, seed 0, which has no finished run: its old row goes, CartPole's stays
-    assert benchmark.main(["--algos", "dqn", "--envs", "DeepSea-v0@size=5", "--seeds", "0", "--out", str(out),
-                           "--analyze-only"]) == 0  # fmt: skip
+    deep_sea = dict(env="DeepSea-v0@size=5", env_id="DeepSea-v0", seed=0, budget=300)
+    earlier = [earlier_row(), earlier_row(seed=5, status="failed (exit 1)"), earlier_row(**deep_sea, final_eval_mean=-7.0)]
+    benchmark.write_csv(earlier, out / "results.csv")
+    sweep = ["--algos", "dqn", "--envs", "DeepSea-v0@size=5", "--seeds", "0", "-n", "300", "--eval-freq", "100"]
+    sweep += ["--eval-episodes", "1", "--out", str(out)]
+    # --analyze-only, no finished run: nothing replaces the earlier rows, and their failure is not this sweep's
+    assert benchmark.main([*sweep, "--analyze-only"]) == 0
     results = pd.read_csv(out / "results.csv")
-    assert results[["algo", "env", "seed", "final_eval_mean"]].values.tolist() == [["dqn", "CartPole-v1", 4, 9.5]]
+    assert results[["env", "seed", "final_eval_mean"]].values.tolist() == [
+        ["CartPole-v1", 4, 9.5], ["CartPole-v1", 5, 9.5], ["DeepSea-v0@size=5", 0, -7.0]
+    ]  # fmt: skip
     summary = (out / "summary.md").read_text()
     assert "## CartPole-v1" in summary and "| dqn | 1 | 1000 | 9.5 [9.5, 9.5]" in summary
+    # the run itself replaces its earlier row
+    assert benchmark.main(sweep) == 0
+    results = pd.read_csv(out / "results.csv")
+    assert results[["env", "seed"]].values.tolist() == [["CartPole-v1", 4], ["CartPole-v1", 5], ["DeepSea-v0@size=5", 0]]
+    assert results["final_eval_mean"].iloc[2] != -7.0 and results["status"].iloc[2] == "done"
+
+
+def test_earlier_rows_warn_about_pooled_budgets_and_unreadable_tables(tmp_path: Path) -> None:
+    path = tmp_path / "results.csv"
+    benchmark.write_csv([earlier_row(seed=1, budget=500)], path)
+    with pytest.warns(UserWarning, match="budget 500 beside this sweep's budget 1000"):
+        assert len(benchmark.earlier_rows(path, [earlier_row(seed=0)])) == 1
+    for text in ("", "a,b\n1,2\n", "algo,env,seed\ndqn,CartPole-v1,\n"):
+        path.write_text(text)
+        with pytest.warns(UserWarning, match="is not kept"):
+            assert benchmark.earlier_rows(path, []) == []
 
 
 @pytest.mark.parametrize(

@@ -19,8 +19,8 @@ Layout of ``OUT`` (the zoo's own, so that ``python -m rl_zoo3.plots.all_plots -f
   succeeds (a failed run stays there with its ``train.log``). A rerun skips the finished runs and starts the others
   afresh.
 * ``OUT/results.csv`` (one row per run, with the DeepSea scores) and ``OUT/summary.md`` (per environment, IQM over
-  seeds with rliable's stratified-bootstrap 95% CIs: numbers the zoo's plotting scripts only draw). The rows of
-  earlier sweeps into the same folder over other runs (more environments or seeds later) are kept.
+  seeds with rliable's stratified-bootstrap 95% CIs: numbers the zoo's plotting scripts only draw). Rows of runs
+  this sweep has no row for (earlier sweeps into the same folder) are kept.
 
 Learning curves, bootstrap bands and rliable's aggregate plots come from the zoo's plotting scripts on ``OUT/logs``
 (documentation: guide/rl_zoo, "Sweeps and plots"). ``--backend ray`` runs the training processes as Ray tasks (a local
@@ -592,24 +592,40 @@ def _scores(table: Any, algo: str, column: str) -> np.ndarray:
     return values.reshape(-1, 1)
 
 
-def rows_outside(path: Path, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+def earlier_rows(path: Path, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """
-    The rows of an existing ``results.csv`` whose runs are not in this sweep's plan (an earlier sweep into the same
-    folder, over other environments, seeds or algorithms), so that a sweep adds to the folder's table instead of
-    replacing it; those rows are kept as they are, even where their logs are no longer there.
+    The rows of the folder's existing ``results.csv`` that this sweep does not replace: those of runs it has no row
+    for (an earlier sweep into the same folder, over other environments, seeds or algorithms), kept as they are, even
+    where their logs are no longer there. A file that cannot be read is warned about and nothing of it is kept.
 
     :param path: the folder's ``results.csv`` (may not exist)
-    :param runs: the runs of this sweep
-    :return: the other runs' rows, in their order
+    :param rows: this sweep's rows
+    :return: the kept rows, in their order
     """
     if not path.is_file():
         return []
     import pandas as pd
 
-    planned = {(run.algo, run.env.label, run.seed) for run in runs}
-    table = pd.read_csv(path).astype(object)
-    rows = table.where(table.notna(), None).to_dict("records")
-    return [row for row in rows if (row["algo"], row["env"], int(row["seed"])) not in planned]
+    try:
+        table = pd.read_csv(path).astype(object)
+        kept = table.where(table.notna(), None).to_dict("records")
+        replaced = {(row["algo"], row["env"], int(row["seed"])) for row in rows}
+        kept = [row for row in kept if (row["algo"], row["env"], int(row["seed"])) not in replaced]
+        for row in kept:
+            EnvSpec.parse(row["env"])
+    except (ValueError, TypeError, KeyError, pd.errors.ParserError) as error:  # EmptyDataError is a ValueError
+        warnings.warn(f"{path} is not kept: it cannot be read as a results table ({error!r})", stacklevel=2)
+        return []
+    budgets = {(row["algo"], row["env"]): row["budget"] for row in rows}
+    for row in kept:
+        budget = budgets.get((row["algo"], row["env"]))
+        if budget is not None and row["budget"] is not None and int(row["budget"]) != int(budget):
+            warnings.warn(
+                f"results.csv keeps {row['algo']} {row['env']} seed {row['seed']} with budget {row['budget']} beside "
+                f"this sweep's budget {budget}: summary.md pools them",
+                stacklevel=2,
+            )
+    return kept
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
@@ -619,7 +635,9 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
     """
     import pandas as pd
 
-    pd.DataFrame(list(rows), columns=RESULT_COLUMNS).to_csv(path, index=False)
+    staged = path.with_name(path.name + ".tmp")
+    pd.DataFrame(list(rows), columns=RESULT_COLUMNS).to_csv(staged, index=False)
+    os.replace(staged, path)  # a reader (or a crash) never sees a half-written table
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -759,14 +777,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 run_local(runs, args.num_threads, zoo_args, args.jobs, on_row)
         rows = [finished[index] for index in range(len(runs))]  # in plan order
 
-    earlier = rows_outside(args.out / "results.csv", runs)
+    earlier = earlier_rows(args.out / "results.csv", rows)
     if earlier:
         print(f"results.csv keeps {len(earlier)} rows of runs outside this sweep")
-        envs = list(dict.fromkeys([EnvSpec.parse(row["env"]) for row in earlier] + envs))
-    rows = earlier + rows
-    write_csv(rows, args.out / "results.csv")
-    write_summary(rows, envs, args.out / "summary.md", args.bootstrap_reps)
-    failed = [row for row in rows if not str(row.get("status", "")).startswith("done")]
+        labels = {env.label: env for env in [*(EnvSpec.parse(row["env"]) for row in earlier), *envs]}
+        envs = list(labels.values())
+    write_csv(earlier + rows, args.out / "results.csv")
+    write_summary(earlier + rows, envs, args.out / "summary.md", args.bootstrap_reps)
+    failed = [row for row in rows if not str(row.get("status", "")).startswith("done")]  # this sweep's runs
     for row in failed:
         print(f"{row['algo']} {row['env']} seed {row['seed']}: {row['status']}", file=sys.stderr)
     print(f"wrote {args.out / 'results.csv'} and {args.out / 'summary.md'}; runs in {args.out / 'logs'}")
