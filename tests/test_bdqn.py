@@ -211,8 +211,9 @@ def test_predict_semantics():
 def test_posterior_update_follows_equation_5_and_9():
     """
     The refreshed posterior is Eq. 5's closed form on the batch's features and Eq. 9's targets, within the rounding
-    bounds of tests/precision.py: the features and targets the update computes in float32 lie within their float32
-    error bounds of the reference's, and the float64 algebra within its own (any CPU, any kernel).
+    bounds of tests/precision.py (any CPU, any kernel): the reference computes the features in float32 as the update
+    does, so the two may differ by twice the float32 error bound of each; the targets' float32 algebra, the float64
+    statistics and factorisation and the float32 store of the mean add their own bounds.
     """
     model = small_model(seed=3)
     model.learn(200)
@@ -222,47 +223,53 @@ def test_posterior_update_follows_equation_5_and_9():
     model.replay_buffer.sample = lambda n, env=None: batch  # type: ignore[method-assign]
     model.posterior_batch_size = 120
     d = head.features_dim
-    with th.no_grad():
-        phi = model.feature_net(batch.observations).double().numpy()
-        phi_errors = float32_network_error(model.feature_net, batch.observations)
-        # a_hat: argmax of the current draw at x' (Eq. 9); each row's choice must be clear of the rounding
-        next_phi = model.feature_net(batch.next_observations).double()
-        next_phi_errors = float32_network_error(model.feature_net, batch.next_observations)
-        draw = head.thompson_weights[0].double()
-        next_q = (next_phi @ draw.T).numpy()
-        next_q_errors = next_phi_errors @ draw.abs().T.numpy() + gamma(d, U32) * next_phi.abs().numpy() @ draw.abs().T.numpy()
-        ordered = np.sort(next_q, axis=1)
-        assert (ordered[:, -1] - ordered[:, -2] > 2 * next_q_errors.max(axis=1)).all(), "a near tie in a_hat"
-        next_actions = next_q.argmax(axis=1)
-        target_phi = model.feature_net_target(batch.next_observations).double().numpy()
-        target_phi_errors = float32_network_error(model.feature_net_target, batch.next_observations)
-        target_weights = head.posterior_mean.double().numpy()[next_actions]  # W_target[a_hat], (n, d)
+    rewards, not_done = batch.rewards.double().numpy().ravel(), 1 - batch.dones.double().numpy().ravel()
+
+    def features(network: th.nn.Module, obs: th.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        return network(obs).double().numpy(), 2 * float32_network_error(network, obs)
+
+    def regression_targets(selection: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 9 with a_hat = argmax of selection (n, |A|), and a bound on the update's float32 rounding of it."""
+        target_weights = head.posterior_mean.double().numpy()[selection.argmax(axis=1)]  # W_target[a_hat], (n, d)
         value = (target_phi * target_weights).sum(axis=1)
-        value_errors = (target_phi_errors * np.abs(target_weights)).sum(axis=1) + gamma(d, U32) * (
-            np.abs(target_phi) * np.abs(target_weights)
-        ).sum(axis=1)
-        rewards, not_done = batch.rewards.double().numpy().ravel(), 1 - batch.dones.double().numpy().ravel()
+        value_errors = (target_phi_errors * np.abs(target_weights)).sum(axis=1)
+        value_errors += gamma(d, U32) * (np.abs(target_phi) * np.abs(target_weights)).sum(axis=1)
         targets = rewards + not_done * model.gamma * value
-        # r + gamma (1 - d) v in float32: the propagated error of v, three roundings of the sum and product
-        target_errors = not_done * model.gamma * value_errors + gamma(3, U32) * (np.abs(rewards) + np.abs(targets))
+        # r + gamma (1 - d) v in float32: the propagated error of v, three roundings of the product and sum
+        return targets, not_done * model.gamma * value_errors + gamma(3, U32) * (np.abs(rewards) + np.abs(targets))
+
+    with th.no_grad():
+        phi, phi_errors = features(model.feature_net, batch.observations)
+        next_phi, next_phi_errors = features(model.feature_net, batch.next_observations)
+        target_phi, target_phi_errors = features(model.feature_net_target, batch.next_observations)
+    # a_hat: argmax of the current draw at x' (Eq. 9); where it matters (x' not terminal), clear of the rounding
+    draw = head.thompson_weights[0].double().numpy()
+    next_q = next_phi @ draw.T
+    next_q_errors = next_phi_errors @ np.abs(draw).T + gamma(d, U32) * np.abs(next_phi) @ np.abs(draw).T
+    ordered = np.sort(next_q, axis=1)
+    clear = ordered[:, -1] - ordered[:, -2] > 2 * next_q_errors.max(axis=1)
+    assert clear[not_done == 1].all(), "a near tie in a_hat"
+    targets, target_errors = regression_targets(next_q)
+    # a wrong a_hat (from the mean, not the draw: online DDQN's selection) changes the targets of some rows
+    wrong_targets, _ = regression_targets(next_phi @ head.posterior_mean.double().numpy().T)
+    assert (np.abs(wrong_targets - targets) > target_errors).sum() >= 3
     actions = batch.actions.numpy().ravel()
     model.update_posterior()
+    detected = 0
     for action in range(2):
         rows = actions == action
+        args = (phi[rows], phi_errors[rows])
+        variances = (model.prior_variance, model.noise_variance)
         precision, mean, precision_error, mean_error = posterior_error(
-            phi[rows],
-            phi_errors[rows],
-            targets[rows],
-            model.prior_variance,
-            model.noise_variance,
-            target_errors=target_errors[rows],
+            *args, targets[rows], *variances, target_errors=target_errors[rows]
         )
+        mean_error += U32 * np.abs(mean)  # the mean is stored in float32
         chol = head.precision_cholesky[action].double().numpy()
         assert (np.abs(head.posterior_mean[action].double().numpy() - mean) <= mean_error).all()
         assert (np.abs(chol @ chol.T - precision) <= precision_error).all()
-        # the bounds are far below what a wrong posterior moves: a noise variance 1% off
-        wrong = posterior_error(phi[rows], phi_errors[rows], targets[rows], model.prior_variance, 1.01 * model.noise_variance)
-        assert (np.abs(wrong[1] - mean) > 100 * mean_error).any()
+        # the bounds are tight enough to tell that wrong a_hat's posterior from this one, for both actions
+        detected += int((np.abs(posterior_error(*args, wrong_targets[rows], *variances)[1] - mean) > mean_error).any())
+    assert detected == 2
     # W_target is the posterior mean
     assert head.target_weights is head.posterior_mean
     assert model.logger.name_to_value["posterior/batch_size"] == 120
