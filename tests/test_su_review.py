@@ -163,7 +163,12 @@ def test_fresh_draw_whenever_the_envs_are_reset(tmp_path):
 
 @contextlib.contextmanager
 def counted_syncs(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, int]]:
-    """Counts the tensor methods that wait for the device (``item``, ``tolist``, ``cpu``, ``bool``) inside the block."""
+    """
+    Counts the tensor methods that wait for the device (``item``, ``tolist``, ``cpu``, ``bool``) inside the block.
+
+    :param monkeypatch: the test's monkeypatch, which restores the methods when the test ends
+    :return: the counts per method name, final once the block is left
+    """
     counts = dict.fromkeys(("item", "tolist", "cpu", "__bool__"), 0)
     active = True
     for name in counts:
