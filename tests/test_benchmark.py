@@ -153,8 +153,8 @@ def test_miniature_sweep_from_a_source_checkout_and_zoo_plots(
 def earlier_row(**values: object) -> dict[str, object]:
     row: dict[str, object] = dict.fromkeys(benchmark.RESULT_COLUMNS)
     row.update(algo="dqn", env="CartPole-v1", env_id="CartPole-v1", env_kwargs="{}", seed=4, budget=1000)
-    row.update(final_eval_mean=9.5, train_return_last10pct=9.0, wall_clock_s=3.0, status="done", run_dir="gone")
-    row.update(values)
+    row.update(final_eval_mean=9.5, train_return_last10pct=9.231735159817351, wall_clock_s=3.0, status="done")
+    row.update(run_dir="gone", **values)
     return row
 
 
@@ -176,6 +176,7 @@ def test_a_sweep_adds_to_the_folders_results(tmp_path: Path) -> None:
     assert results[["env", "seed", "final_eval_mean"]].values.tolist() == [
         ["CartPole-v1", 4, 9.5], ["CartPole-v1", 5, 9.5], ["DeepSea-v0@size=5", 0, -7.0]
     ]  # fmt: skip
+    assert (out / "results.csv").read_text().count(",9.231735159817351,") == 3  # kept digit for digit
     summary = (out / "summary.md").read_text()
     assert "## CartPole-v1" in summary and "| dqn | 1 | 1000 | 9.5 [9.5, 9.5]" in summary
     # the run itself replaces its earlier row

@@ -607,7 +607,7 @@ def earlier_rows(path: Path, rows: Sequence[dict[str, Any]]) -> list[dict[str, A
     import pandas as pd
 
     try:
-        table = pd.read_csv(path).astype(object)
+        table = pd.read_csv(path, float_precision="round_trip").astype(object)  # rows kept exactly as written
         kept = table.where(table.notna(), None).to_dict("records")
         replaced = {(row["algo"], row["env"], int(row["seed"])) for row in rows}
         kept = [row for row in kept if (row["algo"], row["env"], int(row["seed"])) not in replaced]
