@@ -4,7 +4,8 @@ thick line and each seed's final evaluation as a dot. Reads the harness's ``resu
 ... --out OUT``); the figure of the documentation's MinAtar and control results::
 
     python benchmarks/final_scores.py benchmarks/results/minatar_control --algos su bdqn dqn \\
-        --png docs/img/final_scores_minatar_control.png
+        --envs MinAtar/Breakout-v1 MinAtar/SpaceInvaders-v1 MinAtar/Asterix-v1 MinAtar/Freeway-v1 MinAtar/Seaquest-v1 \\
+        CartPole-v1 Acrobot-v1 --png docs/img/final_scores_minatar_control.png
 """
 
 from __future__ import annotations
@@ -23,13 +24,12 @@ def iqm(values: Sequence[float]) -> float:
     return float(stats.trim_mean(np.asarray(values, dtype=float), proportiontocut=0.25))
 
 
-def plot(results: pd.DataFrame, algos: Sequence[str], png: Path) -> None:
+def plot(results: pd.DataFrame, algos: Sequence[str], envs: Sequence[str], png: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    envs = list(dict.fromkeys(results["env"]))
     fig, axes = plt.subplots(1, len(envs), figsize=(2.6 * len(envs), 3.0), squeeze=False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, env in zip(axes[0], envs, strict=True):
@@ -53,16 +53,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("out", type=Path, help="harness output folder (holds results.csv)")
     parser.add_argument("--algos", nargs="+", default=None, help="algorithms in plotting order (default: as in the csv)")
+    parser.add_argument("--envs", nargs="+", default=None, help="environments in panel order (default: as in the csv)")
     parser.add_argument("--png", type=Path, required=True, help="figure to write")
     args = parser.parse_args(argv)
     results = pd.read_csv(args.out / "results.csv")
-    results = results[results["status"] == "done"]
+    results = results[results["status"].astype(str).str.startswith("done")]  # "done" or "done (skipped)"
     algos = args.algos or list(dict.fromkeys(results["algo"]))
     unknown = sorted(set(algos) - set(results["algo"]))
     if unknown:
         raise SystemExit(f"--algos: {unknown} not in {args.out / 'results.csv'} (has {sorted(set(results['algo']))})")
-    plot(results, algos, args.png)
-    for env in dict.fromkeys(results["env"]):
+    envs = args.envs or list(dict.fromkeys(results["env"]))
+    unknown = sorted(set(envs) - set(results["env"]))
+    if unknown:
+        raise SystemExit(f"--envs: {unknown} not in {args.out / 'results.csv'} (has {sorted(set(results['env']))})")
+    plot(results, algos, envs, args.png)
+    for env in envs:
         row = [
             f"{algo} {iqm(results[(results['env'] == env) & (results['algo'] == algo)]['final_eval_mean']):.3g}"
             for algo in algos

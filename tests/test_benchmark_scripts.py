@@ -76,3 +76,15 @@ def test_su_deep_sea_fingerprint_is_reproducible():
     lines = [line for line in runs[0].splitlines() if line.startswith(("deterministic", "stochastic"))]
     assert len(lines) == 2 and all(len(line.rsplit(" ", 1)[1]) == 64 for line in lines)
     assert runs[0] == runs[1]
+
+
+def test_final_scores_counts_runs_finished_in_earlier_sweeps(tmp_path: Path):
+    """benchmarks/final_scores.py: a run an earlier sweep finished ("done (skipped)") counts as much as one this sweep
+    ran ("done"); a failed run does not."""
+    script = SCRIPT.parent / "final_scores.py"
+    lines = ["algo,env,seed,final_eval_mean,status", "su,a,0,1.0,done", "su,a,1,3.0,done (skipped)", "su,a,2,99.0,failed"]
+    (tmp_path / "results.csv").write_text("\n".join(lines) + "\n")
+    command = [sys.executable, str(script), str(tmp_path), "--png", str(tmp_path / "scores.png")]
+    output = subprocess.run(command, check=True, capture_output=True, text=True, timeout=120).stdout
+    assert output.strip() == "a: su 2"
+    assert (tmp_path / "scores.png").stat().st_size > 0

@@ -7,7 +7,8 @@
 # (gymnasium's DtypeObservation: the same 0/1 values) and once per transition (optimize_memory_usage; Deep Sea has
 # no time limits, so handle_timeout_termination is off): about 10 GB per run at N = 100, 14 GB at N = 120, one run
 # at a time (JOBS=1) on a 24 GB machine. ~0.5 s per episode at N = 100 on this CPU: ~1.5 h per 10,000 episodes.
-# Resumable (finished runs are skipped). Run from the repository root:
+# Resumable (finished runs are skipped). SIZES narrows the 3-seed sizes (e.g. SIZES=60) and then skips N = 120.
+# Run from the repository root:
 #   nohup bash benchmarks/results/deepsea_su_large/run.sh > benchmarks/results/deepsea_su_large/run.log 2>&1 &
 # Then: python benchmarks/deepsea_scaling.py benchmarks/results/deepsea_su benchmarks/results/deepsea_su_large \
 #   --png docs/img/deepsea_su_large.png --text benchmarks/results/deepsea_su_large/scaling.md
@@ -28,4 +29,6 @@ run() {  # seeds, sizes...
     --seeds $seeds --eval-episodes 2 --jobs "${JOBS:-1}" --num-threads 1 --out "$OUT" -- -params "$STOP" "${MEMORY[@]}"
 }
 run "0 1 2" ${SIZES:-60 80 100}
-run "0" 120
+if [[ -z "${SIZES:-}" ]]; then
+  run "0" 120
+fi

@@ -8,6 +8,7 @@
 # are skipped, an interrupted run restarts afresh. Run from the repository root:
 #   nohup bash benchmarks/results/deepsea_su_stochastic/run.sh > benchmarks/results/deepsea_su_stochastic/run.log 2>&1 &
 # SIZES narrows the sizes (e.g. SIZES="$(seq 10 2 30)"); JOBS (default 2) training processes at a time, one per core.
+# SEEDS (default 0 1 2) and MAX_EPISODES (default 10000) set the seeds and the episode cap, e.g. for tuning seeds.
 # PARAMS adds SU arguments over the preset and OUT names the output folder, e.g. the joint pi_hat of the noise study:
 #   OUT=benchmarks/results/deepsea_su_stochastic_joint PARAMS="policy_draws:'joint' policy_noise_scale:1.0" bash ...
 # Then: bash benchmarks/results/deepsea_su_stochastic/analyze.sh
@@ -15,13 +16,15 @@ set -euo pipefail
 OUT=${OUT:-benchmarks/results/deepsea_su_stochastic}
 PY=${PYTHON:-.venv/bin/python}
 SIZES=(${SIZES:-$(seq 10 2 50)})
+SEEDS=(${SEEDS:-0 1 2})
+MAX_EPISODES=${MAX_EPISODES:-10000}
 ENVS=()
 BUDGETS=()
 for N in "${SIZES[@]}"; do
   ENVS+=("DeepSea-v0@size=$N,deterministic=False")
-  EPISODES=$(( (1 << N) + 100 < 10000 ? (1 << N) + 100 : 10000 ))
+  EPISODES=$(( (1 << N) + 100 < MAX_EPISODES ? (1 << N) + 100 : MAX_EPISODES ))
   BUDGETS+=($((EPISODES * N)))
 done
 STOP="callback:[{'sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved':{'thresholds':[0.8],'min_episodes':100,'logged_only':True}}]"
 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.zoo.benchmark --algos su --envs "${ENVS[@]}" -n "${BUDGETS[@]}" \
-  --seeds 0 1 2 --eval-episodes 2 --jobs "${JOBS:-2}" --num-threads 1 --out "$OUT" -- -params "$STOP" ${PARAMS:-}
+  --seeds "${SEEDS[@]}" --eval-episodes 2 --jobs "${JOBS:-2}" --num-threads 1 --out "$OUT" -- -params "$STOP" ${PARAMS:-}
