@@ -6,7 +6,8 @@
 # observation would need 2 x 40 kB per transition at N = 100 (80 GB). So the observations are stored as uint8
 # (gymnasium's DtypeObservation: the same 0/1 values) and once per transition (optimize_memory_usage; Deep Sea has
 # no time limits, so handle_timeout_termination is off): about 10 GB per run at N = 100, 14 GB at N = 120, one run
-# at a time (JOBS=1) on a 24 GB machine. ~0.5 s per episode at N = 100 on this CPU: ~1.5 h per 10,000 episodes.
+# at a time (JOBS=1) on a 24 GB machine. Measured on this CPU: N = 60 0.3-0.4 s, N = 80 0.6 s per episode (beside one
+# other process); expect more at N = 100, i.e. 2 h or more per 10,000 episodes.
 # Resumable (finished runs are skipped). SIZES narrows the 3-seed sizes (e.g. SIZES=60) and then skips N = 120.
 # Run from the repository root:
 #   nohup bash benchmarks/results/deepsea_su_large/run.sh > benchmarks/results/deepsea_su_large/run.log 2>&1 &
