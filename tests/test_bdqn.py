@@ -274,6 +274,9 @@ def test_posterior_update_follows_equation_5_and_9():
     assert head.target_weights is head.posterior_mean
     assert model.logger.name_to_value["posterior/batch_size"] == 120
     assert model.logger.name_to_value["posterior/predictive_std"] > 0
+    # a fixed noise variance is used as given; the residuals' variance is logged beside it
+    assert model.logger.name_to_value["posterior/noise_variance"] == model.noise_variance
+    assert model.logger.name_to_value["posterior/residual_variance"] > 0
     # prior share: tr(I / s_p^2) / tr(precision), the largest over actions; the data trace within the feature bound
     prior_trace = d / model.prior_variance
     shares, share_errors = [], []
@@ -383,6 +386,9 @@ def test_policy_save_load(tmp_path):
         (dict(prior_variance=0.0), "prior_variance"),
         (dict(prior_variance=float("nan")), "prior_variance"),
         (dict(noise_variance=-1.0), "noise_variance"),
+        (dict(noise_variance="automatic"), "noise_variance.*'auto'"),
+        (dict(noise_variance="auto_0"), "noise_variance"),
+        (dict(noise_variance="auto_x"), "noise_variance"),
         (dict(covariance_scale=-0.1), "covariance_scale"),
         (dict(sample_interval=0), "sample_interval"),
         (dict(posterior_update_interval=-5), "posterior_update_interval"),
@@ -399,6 +405,35 @@ def test_policy_save_load(tmp_path):
 def test_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         BDQN("MlpPolicy", "CartPole-v1", **kwargs)
+
+
+class NoisyBandit(gym.Env):
+    """One-step episodes from one observation; action a pays ``[0.5, -0.5][a]`` plus N(0, 0.3^2) noise."""
+
+    observation_space = gym.spaces.Box(0.0, 1.0, (2,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+    noise_std = 0.3
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.array([1.0, 0.5], np.float32), {}
+
+    def step(self, action):
+        reward = [0.5, -0.5][int(action)] + self.noise_std * self.np_random.standard_normal()
+        return np.array([1.0, 0.5], np.float32), float(reward), True, False, {}
+
+
+def test_noise_variance_auto_estimates_the_reward_noise(tmp_path):
+    # One-step episodes: the regression targets are the rewards, so the residual variance is the reward noise's.
+    kwargs = {**SMALL, "posterior_batch_size": 1_500, "prior_variance": 1.0}
+    model = BDQN("MlpPolicy", NoisyBandit(), noise_variance="auto_4.0", seed=0, **kwargs)
+    assert model.learns_noise_variance and model.noise_variance_estimate == 4.0
+    model.learn(1_500)
+    # 1,500 samples: the estimate's relative std is sqrt(2 / 1500) ~ 4%.
+    assert model.noise_variance_estimate == pytest.approx(NoisyBandit.noise_std**2, rel=0.2)
+    model.save(tmp_path / "model.zip")
+    loaded = BDQN.load(tmp_path / "model.zip")
+    assert loaded.noise_variance == "auto_4.0" and loaded.noise_variance_estimate == model.noise_variance_estimate
 
 
 def test_non_discrete_action_space_is_refused():

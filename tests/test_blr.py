@@ -213,3 +213,39 @@ def test_prior_share_matches_closed_form():
     # without data the prior is all there is; more data means a smaller share
     assert blr.prior_share(blr.BLRStatistics(3, 4), prior_variance, noise_variance).tolist() == [1.0, 1.0, 1.0]
     assert (blr.prior_share(stats, 1.0, noise_variance) < share).all()
+
+
+def test_residual_variance_matches_closed_form():
+    features, actions, targets = make_data(n=600, dim=5)
+    stats, mean, _ = fit(features, actions, targets, 3)
+    features32 = features.astype(np.float32).astype(np.float64)
+    targets32 = targets.astype(np.float32).astype(np.float64)
+    means = mean.numpy()
+    residuals = targets32 - np.einsum("nd,nd->n", features32, means[actions])
+    degrees_of_freedom = sum(int((actions == a).sum()) - 5 for a in range(3))
+    estimate = blr.residual_variance(stats, mean)
+    assert estimate is not None and estimate.dtype == th.float64
+    np.testing.assert_allclose(float(estimate), np.square(residuals).sum() / degrees_of_freedom, rtol=1e-9)
+    # The data's noise is N(0, 0.1^2): 600 samples pin its variance to within a few tens of percent.
+    assert 0.006 < float(estimate) < 0.014
+
+
+def test_residual_variance_without_evidence_is_none():
+    # At most d samples per action: an exact fit, no residual degree of freedom.
+    features, actions, targets = make_data(n=12, dim=6, n_actions=2)
+    stats, mean, _ = fit(features, np.arange(12) % 2, targets, 2)
+    assert blr.residual_variance(stats, mean) is None
+    # All targets 0 say nothing about the noise.
+    stats, mean, _ = fit(features, actions, np.zeros(12), 2)
+    assert blr.residual_variance(stats, mean) is None
+
+
+def test_target_square_follows_updates_and_decay():
+    stats = blr.BLRStatistics(2, 3)
+    stats.update(th.ones(3, 3), th.tensor([0, 1, 0]), th.tensor([1.0, 2.0, 3.0]))
+    assert stats.target_square.tolist() == [10.0, 4.0]
+    stats.decay(0.5)
+    assert stats.target_square.tolist() == [5.0, 2.0]
+    single = blr.BLRStatistics(1, 3)
+    single.update(th.ones(2, 3), None, th.tensor([2.0, 2.0]))
+    assert single.target_square.tolist() == [8.0]

@@ -68,7 +68,11 @@ class BDQN(OffPolicyAlgorithm):
         steps) and then at doubling step counts until they reach ``posterior_update_interval`` (not in the paper:
         without it a run shorter than T_bayes acts on the prior throughout). False = the paper's schedule only.
     :param prior_variance: prior variance s^2 of every BLR weight (0.001 in the paper)
-    :param noise_variance: noise variance s_eps^2 of the regression targets (1 in the paper)
+    :param noise_variance: noise variance s_eps^2 of the regression targets (1 in the paper), or ``"auto"`` to
+        estimate it at every posterior refresh from the residuals of the fit (:func:`sb3_bdqn.common.blr.residual_variance`,
+        empirical Bayes; not in the paper), starting from 1 (``"auto_0.1"`` starts from 0.1), as SAC's
+        ``ent_coef="auto"``. The variance in use is logged as ``posterior/noise_variance``, the residual variance of
+        every refresh as ``posterior/residual_variance``.
     :param covariance_scale: factor on the posterior covariance when drawing ``W`` (1 in the paper;
         the authors' code uses 0.001). 0 acts greedily on the posterior mean.
     :param loss_weights: weights of the torso's prediction ``[W^T phi(x)]_a`` in the loss: ``"sample"``, the
@@ -144,7 +148,7 @@ class BDQN(OffPolicyAlgorithm):
         posterior_batch_size: int = 100_000,
         posterior_warmup: bool = True,
         prior_variance: float = 0.001,
-        noise_variance: float = 1.0,
+        noise_variance: float | str = 1.0,
         covariance_scale: float = 1.0,
         loss_weights: Literal["sample", "mean"] = "sample",
         posterior_target_weights: Literal["mean", "sample"] = "mean",
@@ -169,9 +173,9 @@ class BDQN(OffPolicyAlgorithm):
         ):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        for variance_name, variance in (("prior_variance", prior_variance), ("noise_variance", noise_variance)):
-            if not (math.isfinite(variance) and variance > 0):
-                raise ValueError(f"{variance_name} must be a finite positive float, got {variance!r}")
+        if not (math.isfinite(prior_variance) and prior_variance > 0):
+            raise ValueError(f"prior_variance must be a finite positive float, got {prior_variance!r}")
+        learns_noise_variance, initial_noise_variance = parse_noise_variance(noise_variance)
         if not (math.isfinite(covariance_scale) and covariance_scale >= 0):
             raise ValueError(f"covariance_scale must be a finite float >= 0, got {covariance_scale!r}")
         if loss_weights not in ("sample", "mean"):
@@ -223,6 +227,9 @@ class BDQN(OffPolicyAlgorithm):
         self.posterior_warmup = posterior_warmup
         self.prior_variance = prior_variance
         self.noise_variance = noise_variance
+        self.learns_noise_variance = learns_noise_variance
+        # With noise_variance="auto": the s_eps^2 of the posterior in use, the latest refresh's estimate
+        self.noise_variance_estimate = initial_noise_variance
         self.covariance_scale = covariance_scale
         self.loss_weights = loss_weights
         self.posterior_target_weights = posterior_target_weights
@@ -459,15 +466,27 @@ class BDQN(OffPolicyAlgorithm):
                     stats.update(features, data.actions, targets)
                     if first_features is None:
                         first_features, first_actions = features, data.actions
-                mean, precision_cholesky = blr.posterior(stats, self.prior_variance, self.noise_variance)
+                noise_variance = self.noise_variance_estimate if self.learns_noise_variance else float(self.noise_variance)
+                mean, precision_cholesky = blr.posterior(stats, self.prior_variance, noise_variance)
                 if not bool(th.isfinite(mean).all()):
                     raise blr.NonFiniteStatisticsError("the posterior mean is not finite")
+                residual_variance = blr.residual_variance(stats, mean)
+                if self.learns_noise_variance and residual_variance is not None:
+                    # One fixed-point step from the previous estimate (the mean depends on s_eps^2 only through the
+                    # ridge term s_eps^2 / s^2). Residuals below float32 round-off of the targets are not measurable.
+                    resolution = th.finfo(th.float32).eps * stats.target_square.sum() / stats.counts.sum()
+                    noise_variance = float(th.maximum(residual_variance, resolution))
+                    mean, precision_cholesky = blr.posterior(stats, self.prior_variance, noise_variance)
+                    if not bool(th.isfinite(mean).all()):
+                        raise blr.NonFiniteStatisticsError("the posterior mean is not finite")
         except (blr.NonFiniteStatisticsError, th.linalg.LinAlgError) as error:
             self.n_posterior_failures += 1
             warnings.warn(f"BDQN posterior update skipped, previous posterior kept: {error}")
             self._record("posterior/n_failures", self.n_posterior_failures)
             return
         head.set_posterior(mean, precision_cholesky)
+        if self.learns_noise_variance:
+            self.noise_variance_estimate = noise_variance
         if not self.resample_on_episode_end:
             head.resample(n_samples=self.n_envs, covariance_scale=self.covariance_scale)
         self.n_posterior_updates += 1
@@ -478,7 +497,10 @@ class BDQN(OffPolicyAlgorithm):
         self._record("posterior/update_time_s", time.perf_counter() - start_time)
         self._record("posterior/batch_size", n_transitions)
         self._record("posterior/predictive_std", std)
-        self._record("posterior/prior_share", blr.prior_share(stats, self.prior_variance, self.noise_variance).max().item())
+        self._record("posterior/prior_share", blr.prior_share(stats, self.prior_variance, noise_variance).max().item())
+        self._record("posterior/noise_variance", noise_variance)
+        if residual_variance is not None:
+            self._record("posterior/residual_variance", float(residual_variance))
 
     def posterior_warmup_steps(self) -> list[int]:
         """
@@ -582,6 +604,32 @@ class BDQN(OffPolicyAlgorithm):
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
+
+
+def parse_noise_variance(noise_variance: float | str) -> tuple[bool, float]:
+    """
+    Read BDQN's ``noise_variance`` argument.
+
+    :param noise_variance: a finite positive float, ``"auto"`` or ``"auto_<initial value>"``
+    :return: ``(learned, initial value)``
+    :raises ValueError: for anything else
+    """
+    error = ValueError(
+        f"noise_variance must be a finite positive float, 'auto' or 'auto_<initial value>' (e.g. 'auto_0.1'), "
+        f"got {noise_variance!r}"
+    )
+    learned, value = isinstance(noise_variance, str), noise_variance
+    if isinstance(noise_variance, str):
+        prefix, _, initial = noise_variance.partition("_")
+        if prefix != "auto":
+            raise error
+        try:
+            value = float(initial) if initial else 1.0
+        except ValueError:
+            raise error from None
+    if isinstance(value, bool | str) or not (math.isfinite(value) and value > 0):
+        raise error
+    return learned, float(value)
 
 
 def _concat_observations(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:

@@ -36,23 +36,31 @@ class BLRStatistics:
     def __init__(self, n_actions: int, features_dim: int, device: th.device | str = "cpu") -> None:
         self.n_actions = n_actions
         self.features_dim = features_dim
-        # Phi_a^T Phi_a, Phi_a^T y_a and D_a for every action a
+        # Phi_a^T Phi_a, Phi_a^T y_a, y_a^T y_a and D_a for every action a
         self.gram = th.zeros(n_actions, features_dim, features_dim, dtype=th.float64, device=device)
         self.feature_target = th.zeros(n_actions, features_dim, dtype=th.float64, device=device)
+        self.target_square = th.zeros(n_actions, dtype=th.float64, device=device)
         self.counts = th.zeros(n_actions, dtype=th.long, device=device)
 
     @classmethod
-    def of(cls, gram: th.Tensor, feature_target: th.Tensor, counts: th.Tensor) -> "BLRStatistics":
+    def of(
+        cls, gram: th.Tensor, feature_target: th.Tensor, counts: th.Tensor, target_square: th.Tensor | None = None
+    ) -> "BLRStatistics":
         """
         Statistics over existing accumulators (updates land in them), e.g. a module's registered buffers.
 
         :param gram: ``Phi_a^T Phi_a``, float64, shape (|A|, d, d)
         :param feature_target: ``Phi_a^T y_a``, float64, shape (|A|, d)
         :param counts: ``D_a``, integer, shape (|A|,)
+        :param target_square: ``y_a^T y_a``, float64, shape (|A|,); None starts a fresh one from 0 (only
+            :func:`residual_variance` reads it)
         """
         stats = cls.__new__(cls)
         stats.n_actions, stats.features_dim = gram.shape[0], gram.shape[-1]
         stats.gram, stats.feature_target, stats.counts = gram, feature_target, counts
+        stats.target_square = (
+            th.zeros(stats.n_actions, dtype=th.float64, device=gram.device) if target_square is None else target_square
+        )
         return stats
 
     def decay(self, factor: float) -> None:
@@ -66,6 +74,7 @@ class BLRStatistics:
         if factor < 1.0:
             self.gram.mul_(factor)
             self.feature_target.mul_(factor)
+            self.target_square.mul_(factor)
 
     def update(self, features: th.Tensor, actions: th.Tensor | None, targets: th.Tensor, check_finite: bool = True) -> None:
         """
@@ -92,6 +101,7 @@ class BLRStatistics:
                 raise ValueError(f"actions are needed with {self.n_actions} regressions (n_actions)")
             self.gram[0].addmm_(features.T, features)
             self.feature_target[0].addmv_(features.T, targets)
+            self.target_square[0] += targets.square().sum()
             self.counts += features.shape[0]
             return
         actions = actions.detach().reshape(-1).long()
@@ -105,6 +115,7 @@ class BLRStatistics:
             if phi.shape[0] > 0:
                 self.gram[action].addmm_(phi.T, phi)
                 self.feature_target[action].addmv_(phi.T, y)
+                self.target_square[action] += y.square().sum()
         self.counts += counts
 
 
@@ -162,6 +173,32 @@ def posterior(
     chol = cholesky_with_jitter(precision)
     mean = th.cholesky_solve((stats.feature_target / noise_variance).unsqueeze(-1), chol).squeeze(-1)
     return mean, chol
+
+
+def residual_variance(stats: BLRStatistics, mean: th.Tensor) -> th.Tensor | None:
+    """
+    Least-squares estimate of the noise variance from the residuals of the posterior means, pooled over the actions
+    with more samples than features: ``sum_a |y_a - Phi_a mean_a|^2 / sum_a (D_a - d)``, the residual sum of squares
+    over the residual degrees of freedom of an unregularised fit (the empirical-Bayes estimate of ``s_eps^2`` given
+    the means). Each residual sum comes from the statistics alone, ``y^T y - 2 mean^T Phi^T y + mean^T Phi^T Phi
+    mean``, in float64.
+
+    Meant for statistics built from scratch (``counts`` are not decayed by :meth:`BLRStatistics.decay`).
+
+    :param stats: Accumulated statistics
+    :param mean: Posterior means, shape (|A|, d)
+    :return: The estimate, a float64 scalar tensor, or None where the data say nothing about the noise: no residual
+        degree of freedom (every action has at most d samples) or all targets 0
+    """
+    mean = mean.to(th.float64)
+    identified = stats.counts > stats.features_dim
+    if not bool(identified.any()) or not bool(stats.target_square[identified].sum() > 0):
+        return None
+    degrees_of_freedom = (stats.counts[identified] - stats.features_dim).sum()
+    fitted_square = th.einsum("ad,ade,ae->a", mean, stats.gram, mean)
+    residual_sum = stats.target_square - 2 * (mean * stats.feature_target).sum(dim=-1) + fitted_square
+    # Round-off can leave a tiny negative sum where the fit is exact.
+    return residual_sum[identified].clamp_min(0).sum() / degrees_of_freedom
 
 
 def prior_share(stats: BLRStatistics, prior_variance: float, noise_variance: float) -> th.Tensor:
