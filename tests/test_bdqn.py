@@ -389,6 +389,7 @@ def test_policy_save_load(tmp_path):
         (dict(noise_variance="automatic"), "noise_variance.*'auto'"),
         (dict(noise_variance="auto_0"), "noise_variance"),
         (dict(noise_variance="auto_x"), "noise_variance"),
+        (dict(noise_variance=None), "noise_variance"),
         (dict(covariance_scale=-0.1), "covariance_scale"),
         (dict(sample_interval=0), "sample_interval"),
         (dict(posterior_update_interval=-5), "posterior_update_interval"),

@@ -240,6 +240,19 @@ def test_residual_variance_without_evidence_is_none():
     assert blr.residual_variance(stats, mean) is None
 
 
+def test_residual_variance_of_an_exact_fit_is_the_float32_resolution():
+    features, actions, _ = make_data(n=300, dim=4)
+    targets = features @ np.arange(1.0, 5.0)  # no noise: a (nearly unregularised) fit leaves only round-off
+    stats, mean, _ = fit(features, actions, targets, 3, prior_variance=1e8, noise_variance=1.0)
+    resolution = np.finfo(np.float32).eps * float(stats.target_square.sum()) / 300
+    assert float(blr.residual_variance(stats, mean)) == pytest.approx(resolution, rel=1e-12)
+    # statistics over existing accumulators without y^T y cannot give the estimate
+    untracked = blr.BLRStatistics.of(stats.gram, stats.feature_target, stats.counts)
+    untracked.update(th.ones(1, 4), th.tensor([0]), th.tensor([1.0]))
+    with pytest.raises(ValueError, match="target_square"):
+        blr.residual_variance(untracked, mean)
+
+
 def test_target_square_follows_updates_and_decay():
     stats = blr.BLRStatistics(2, 3)
     stats.update(th.ones(3, 3), th.tensor([0, 1, 0]), th.tensor([1.0, 2.0, 3.0]))

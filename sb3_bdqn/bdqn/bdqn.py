@@ -1,4 +1,5 @@
 import math
+import numbers
 import time
 import warnings
 from typing import Any, ClassVar, Literal, TypeVar
@@ -473,9 +474,8 @@ class BDQN(OffPolicyAlgorithm):
                 residual_variance = blr.residual_variance(stats, mean)
                 if self.learns_noise_variance and residual_variance is not None:
                     # One fixed-point step from the previous estimate (the mean depends on s_eps^2 only through the
-                    # ridge term s_eps^2 / s^2). Residuals below float32 round-off of the targets are not measurable.
-                    resolution = th.finfo(th.float32).eps * stats.target_square.sum() / stats.counts.sum()
-                    noise_variance = float(th.maximum(residual_variance, resolution))
+                    # ridge term s_eps^2 / s^2)
+                    noise_variance = float(residual_variance)
                     mean, precision_cholesky = blr.posterior(stats, self.prior_variance, noise_variance)
                     if not bool(th.isfinite(mean).all()):
                         raise blr.NonFiniteStatisticsError("the posterior mean is not finite")
@@ -627,7 +627,7 @@ def parse_noise_variance(noise_variance: float | str) -> tuple[bool, float]:
             value = float(initial) if initial else 1.0
         except ValueError:
             raise error from None
-    if isinstance(value, bool | str) or not (math.isfinite(value) and value > 0):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (math.isfinite(value) and value > 0):
         raise error
     return learned, float(value)
 

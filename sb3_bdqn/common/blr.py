@@ -39,7 +39,7 @@ class BLRStatistics:
         # Phi_a^T Phi_a, Phi_a^T y_a, y_a^T y_a and D_a for every action a
         self.gram = th.zeros(n_actions, features_dim, features_dim, dtype=th.float64, device=device)
         self.feature_target = th.zeros(n_actions, features_dim, dtype=th.float64, device=device)
-        self.target_square = th.zeros(n_actions, dtype=th.float64, device=device)
+        self.target_square: th.Tensor | None = th.zeros(n_actions, dtype=th.float64, device=device)
         self.counts = th.zeros(n_actions, dtype=th.long, device=device)
 
     @classmethod
@@ -52,15 +52,13 @@ class BLRStatistics:
         :param gram: ``Phi_a^T Phi_a``, float64, shape (|A|, d, d)
         :param feature_target: ``Phi_a^T y_a``, float64, shape (|A|, d)
         :param counts: ``D_a``, integer, shape (|A|,)
-        :param target_square: ``y_a^T y_a``, float64, shape (|A|,); None starts a fresh one from 0 (only
+        :param target_square: ``y_a^T y_a``, float64, shape (|A|,); None leaves it untracked (only
             :func:`residual_variance` reads it)
         """
         stats = cls.__new__(cls)
         stats.n_actions, stats.features_dim = gram.shape[0], gram.shape[-1]
         stats.gram, stats.feature_target, stats.counts = gram, feature_target, counts
-        stats.target_square = (
-            th.zeros(stats.n_actions, dtype=th.float64, device=gram.device) if target_square is None else target_square
-        )
+        stats.target_square = target_square
         return stats
 
     def decay(self, factor: float) -> None:
@@ -74,7 +72,8 @@ class BLRStatistics:
         if factor < 1.0:
             self.gram.mul_(factor)
             self.feature_target.mul_(factor)
-            self.target_square.mul_(factor)
+            if self.target_square is not None:
+                self.target_square.mul_(factor)
 
     def update(self, features: th.Tensor, actions: th.Tensor | None, targets: th.Tensor, check_finite: bool = True) -> None:
         """
@@ -101,7 +100,8 @@ class BLRStatistics:
                 raise ValueError(f"actions are needed with {self.n_actions} regressions (n_actions)")
             self.gram[0].addmm_(features.T, features)
             self.feature_target[0].addmv_(features.T, targets)
-            self.target_square[0] += targets.square().sum()
+            if self.target_square is not None:
+                self.target_square[0] += targets.square().sum()
             self.counts += features.shape[0]
             return
         actions = actions.detach().reshape(-1).long()
@@ -115,7 +115,8 @@ class BLRStatistics:
             if phi.shape[0] > 0:
                 self.gram[action].addmm_(phi.T, phi)
                 self.feature_target[action].addmv_(phi.T, y)
-                self.target_square[action] += y.square().sum()
+                if self.target_square is not None:
+                    self.target_square[action] += y.square().sum()
         self.counts += counts
 
 
@@ -181,7 +182,8 @@ def residual_variance(stats: BLRStatistics, mean: th.Tensor) -> th.Tensor | None
     with more samples than features: ``sum_a |y_a - Phi_a mean_a|^2 / sum_a (D_a - d)``, the residual sum of squares
     over the residual degrees of freedom of an unregularised fit (the empirical-Bayes estimate of ``s_eps^2`` given
     the means). Each residual sum comes from the statistics alone, ``y^T y - 2 mean^T Phi^T y + mean^T Phi^T Phi
-    mean``, in float64.
+    mean``, in float64. Residuals below the float32 round-off of the targets are not measurable: the estimate is at
+    least ``eps_float32 * mean(y^2)``, so that it is always a valid (positive) noise variance.
 
     Meant for statistics built from scratch (``counts`` are not decayed by :meth:`BLRStatistics.decay`).
 
@@ -189,7 +191,10 @@ def residual_variance(stats: BLRStatistics, mean: th.Tensor) -> th.Tensor | None
     :param mean: Posterior means, shape (|A|, d)
     :return: The estimate, a float64 scalar tensor, or None where the data say nothing about the noise: no residual
         degree of freedom (every action has at most d samples) or all targets 0
+    :raises ValueError: if the statistics do not track ``y^T y`` (made by :meth:`BLRStatistics.of` without it)
     """
+    if stats.target_square is None:
+        raise ValueError("residual_variance needs statistics that track target_square (y^T y)")
     mean = mean.to(th.float64)
     identified = stats.counts > stats.features_dim
     if not bool(identified.any()) or not bool(stats.target_square[identified].sum() > 0):
@@ -197,8 +202,8 @@ def residual_variance(stats: BLRStatistics, mean: th.Tensor) -> th.Tensor | None
     degrees_of_freedom = (stats.counts[identified] - stats.features_dim).sum()
     fitted_square = th.einsum("ad,ade,ae->a", mean, stats.gram, mean)
     residual_sum = stats.target_square - 2 * (mean * stats.feature_target).sum(dim=-1) + fitted_square
-    # Round-off can leave a tiny negative sum where the fit is exact.
-    return residual_sum[identified].clamp_min(0).sum() / degrees_of_freedom
+    resolution = th.finfo(th.float32).eps * stats.target_square[identified].sum() / stats.counts[identified].sum()
+    return th.maximum(residual_sum[identified].sum() / degrees_of_freedom, resolution)
 
 
 def prior_share(stats: BLRStatistics, prior_variance: float, noise_variance: float) -> th.Tensor:
