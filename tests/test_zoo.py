@@ -224,6 +224,7 @@ def test_sampler_gives_bdqn_arguments():
     from sb3_bdqn.zoo.hyperparams_opt import NET_ARCHS, sample_bdqn_params
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    learned = set()
     for _ in range(5):
         trial = study.ask()
         model = BDQN("MlpPolicy", gym.make("CartPole-v1"), buffer_size=100, **sample_bdqn_params(trial, 0, 1, {}))
@@ -233,9 +234,14 @@ def test_sampler_gives_bdqn_arguments():
         assert model.train_freq.frequency == raw["train_freq"]
         assert model.gradient_steps == max(raw["train_freq"] // raw["subsample_steps"], 1)
         assert model.policy.blr_head.features_dim == NET_ARCHS[raw["net_arch"]][-1]
-        for name in ("prior_variance", "noise_variance", "covariance_scale", "sample_interval", "posterior_batch_size"):
+        for name in ("prior_variance", "covariance_scale", "sample_interval", "posterior_batch_size"):
             assert getattr(model, name) == raw[name]
+        # a learned noise variance starts from the sampled value
+        assert model.learns_noise_variance == raw["learn_noise_variance"]
+        assert model.noise_variance_estimate == raw["noise_variance"]
+        learned.add(raw["learn_noise_variance"])
         study.tell(trial, 0.0)
+    assert learned == {False, True}
 
 
 def test_atari_preset_pong(tmp_path, train_in_process):

@@ -54,6 +54,9 @@ def convert_bdqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
         policy_kwargs["optimizer_class"] = optimizer_class
     hyperparams["policy_kwargs"] = policy_kwargs
 
+    # A learned noise variance starts from the sampled value (``"auto_<initial value>"``, as SAC's ``ent_coef``)
+    if params.pop("learn_noise_variance", False):
+        params["noise_variance"] = f"auto_{params['noise_variance']}"
     # Everything else is a BDQN argument under its own name
     # (learning_rate, target_update_interval, sample_interval, posterior_update_interval,
     # posterior_batch_size, prior_variance, noise_variance, covariance_scale, ...)
@@ -88,6 +91,7 @@ def sample_bdqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additio
     # Bayesian linear regression
     trial.suggest_float("prior_variance", 1e-4, 10.0, log=True)
     trial.suggest_float("noise_variance", 1e-2, 10.0, log=True)
+    trial.suggest_categorical("learn_noise_variance", [False, True])
     trial.suggest_float("covariance_scale", 1e-3, 1.0, log=True)
 
     trial.set_user_attr("gamma", 1 - one_minus_gamma)

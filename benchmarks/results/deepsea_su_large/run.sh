@@ -8,7 +8,8 @@
 # no time limits, so handle_timeout_termination is off): about 10 GB per run at N = 100, 14 GB at N = 120, one run
 # at a time (JOBS=1) on a 24 GB machine. Measured on this CPU: N = 60 0.3-0.4 s, N = 80 0.6 s per episode (beside one
 # other process); expect more at N = 100, i.e. 2 h or more per 10,000 episodes.
-# Resumable (finished runs are skipped). SIZES narrows the 3-seed sizes (e.g. SIZES=60) and then skips N = 120.
+# Resumable (finished runs are skipped). SIZES narrows the 3-seed sizes (e.g. SIZES=60) and then skips N = 120;
+# SEEDS narrows their seeds (e.g. SEEDS=0).
 # Run from the repository root:
 #   nohup bash benchmarks/results/deepsea_su_large/run.sh > benchmarks/results/deepsea_su_large/run.log 2>&1 &
 # Then: python benchmarks/deepsea_scaling.py benchmarks/results/deepsea_su benchmarks/results/deepsea_su_large \
@@ -29,7 +30,7 @@ run() {  # seeds, sizes...
   OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$PY" -m sb3_bdqn.zoo.benchmark --algos su --envs "${envs[@]}" -n "${budgets[@]}" \
     --seeds $seeds --eval-episodes 2 --jobs "${JOBS:-1}" --num-threads 1 --out "$OUT" -- -params "$STOP" "${MEMORY[@]}"
 }
-run "0 1 2" ${SIZES:-60 80 100}
+run "${SEEDS:-0 1 2}" ${SIZES:-60 80 100}
 if [[ -z "${SIZES:-}" ]]; then
   run "0" 120
 fi
