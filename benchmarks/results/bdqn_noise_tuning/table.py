@@ -1,0 +1,35 @@
+"""
+Print the tuning table of this folder (markdown): per game and seed, BDQN with ``noise_variance=1`` (``fixed/``)
+against ``"auto"`` (``auto/``): final evaluation, mean of the evaluations, training return over the last 10% of
+episodes and the noise variance of the saved model. Run from the repository root after ``run.sh``.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sb3_bdqn import BDQN
+
+FOLDER = Path(__file__).parent
+
+
+def main() -> None:
+    rows = []
+    for config, label in (("fixed", "1"), ("auto", '`"auto"`')):
+        results = pd.read_csv(FOLDER / config / "results.csv")
+        for _, run in results[results.status.str.startswith("done")].iterrows():
+            run_dir = FOLDER / config / "logs" / "bdqn" / Path(run.run_dir).name
+            evaluations = np.load(run_dir / "evaluations.npz")["results"]
+            model = BDQN.load(run_dir / f"{run.env.replace('/', '-')}.zip", device="cpu")
+            game = run.env.split("/")[-1].removesuffix("-v1")
+            rows.append((game, run.seed, config == "auto", label, run.final_eval_mean, evaluations.mean(),
+                         run.train_return_last10pct, model.noise_variance_estimate))  # fmt: skip
+    print("| game | seed | `noise_variance` | final evaluation | mean of the evaluations | training return | sigma^2 |")
+    print("|---|---|---|---|---|---|---|")
+    for game, seed, _, label, final, mean, train, variance in sorted(rows):
+        print(f"| {game} | {seed} | {label} | {final:.1f} | {mean:.2f} | {train:.2f} | {variance:.2g} |")
+
+
+if __name__ == "__main__":
+    main()
