@@ -13,6 +13,11 @@ Variants of :class:`~sb3_bdqn.envs.DeepSea`: ``deterministic``; ``slip`` (a "rig
   agent acts with (``w + eps``, Sigma now), moving as the deterministic chain does: what the next episodes would
   reach without slips; ``P(draw=N)``: the fraction of draws that go right at every diagonal cell;
 - ``blr_draw_depth``: the same for draws centred on the BLR mean of w instead of the SGD-trained w;
+- ``z first3/reached``: Thompson's margin, the mean gap ``Q(right) - Q(left)`` under w in units of its posterior std
+  ``sqrt(dpsi^T Sigma dpsi)``, averaged over the first three diagonal cells and over the cells reached (a draw goes
+  right at a cell with probability Phi(z)); ``std first3``: that posterior std at the first three cells; ``corr``:
+  the mean correlation of the draws' gaps between two diagonal cells reached (near 1: a draw that goes right at one
+  cell goes right at all of them; near 0: independent coin flips, depth N with probability ~2^-N);
 - ``gap@new``: at the first diagonal cell not yet reached, the mean of ``Q(right) - Q(left)`` under w and its
   posterior std ``sqrt(dpsi^T Sigma dpsi)``; ``r_std@new``: the posterior std of the reward of "right" there,
   ``sqrt(phi^T Sigma phi)`` (the novelty phi itself carries, before psi propagates it), and ``|phi|`` its norm;
@@ -143,6 +148,14 @@ class NoiseDiagnostics(BaseCallback):
         reached = max(self.depths)
         new = min(reached, psi.shape[0] - 1)
         gap_mean = float(dpsi[new] @ weights)
+        # Thompson's margin at each diagonal cell reached: the mean gap in units of its posterior std
+        diagonal_stds = blr.predictive_std(chol, dpsi[: new + 1], th.zeros(new + 1, dtype=th.long))
+        margins = (dpsi[: new + 1] @ weights) / diagonal_stds.clamp_min(1e-12)
+        # How alike the draws' gaps are along the diagonal: deep exploration needs one draw to go right everywhere
+        whitened = th.linalg.solve_triangular(chol[0], dpsi[: new + 1].T, upper=False)
+        correlations = (whitened.T @ whitened) / th.outer(diagonal_stds, diagonal_stds).clamp_min(1e-24)
+        pairs = th.triu_indices(new + 1, new + 1, offset=1)
+        mean_correlation = float(correlations[pairs[0], pairs[1]].mean()) if new > 0 else float("nan")
         gap_std = float(blr.predictive_std(chol, dpsi[new : new + 1], th.zeros(1, dtype=th.long))[0])
         phi_new = phi[new, self.right[new]].unsqueeze(0)
         with th.no_grad():
@@ -163,6 +176,10 @@ class NoiseDiagnostics(BaseCallback):
             blr_draw_depth=float(blr_depths.mean()),
             gap_new_mean=gap_mean,
             gap_new_std=gap_std,
+            margin_first=float(margins[: min(3, new + 1)].mean()),
+            margin_reached=float(margins.mean()),
+            std_first=float(diagonal_stds[: min(3, new + 1)].mean()),
+            gap_correlation=mean_correlation,
             reward_std_new=reward_std,
             phi_norm_new=float(phi_new.norm()),
             phi_norm_seen=float(cell_norms[seen].mean()),
@@ -177,7 +194,9 @@ class NoiseDiagnostics(BaseCallback):
         print(
             f"ep {row['episode']:5d} depth {row['depth']:5.2f} treasures {row['treasures']:3d} | draw_depth "
             f"{row['draw_depth']:5.2f} P(draw=N) {row['p_draw_n']:.2f} blr_draw_depth {row['blr_draw_depth']:5.2f} | "
-            f"gap@new {gap_mean:+.3f} +- {gap_std:.3f} (k={new}) r_std@new {reward_std:.3f} |phi| "
+            f"z first3/reached {row['margin_first']:+.2f}/{row['margin_reached']:+.2f} std first3 "
+            f"{row['std_first']:.3f} corr {mean_correlation:+.2f} | gap@new {gap_mean:+.3f} +- {gap_std:.3f} (k={new}) "
+            f"r_std@new {reward_std:.3f} |phi| "
             f"{row['phi_norm_new']:.2f} |phi| seen/unseen {row['phi_norm_seen']:.2f}/{row['phi_norm_unseen']:.2f} | "
             f"sgd_step {row['sgd_step']:.2f} w_vs_blr {row['w_vs_blr']:.2f} |w| {row['w_norm']:.2f} | "
             f"H(pi_hat) {entropy:.2f} | bad {row['bad']:.3f}",

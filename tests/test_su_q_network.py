@@ -1,5 +1,6 @@
 """SU's ``q_net`` as SB3's QNetwork (rebuilt from its constructor parameters), its state-dict dtypes, w's initialisation."""
 
+import copy
 import math
 
 import numpy as np
@@ -8,6 +9,8 @@ import torch as th
 from stable_baselines3.common.envs import FakeImageEnv, IdentityEnv
 
 from sb3_bdqn import SU
+from sb3_bdqn.envs import DeepSea
+from sb3_bdqn.su import SU_DEEP_SEA_KWARGS
 from sb3_bdqn.su.policies import SUNetwork, SUQNetwork
 
 SMALL = dict(buffer_size=500, batch_size=16, learning_starts=20, train_freq=4, gradient_steps=1)
@@ -71,3 +74,37 @@ def test_reward_weights_init():
     assert xavier.policy._get_constructor_parameters()["reward_weights_init"] == "xavier"
     with pytest.raises(ValueError, match="reward_weights_init must be 'zero' or 'xavier'"):
         SU("MlpPolicy", IdentityEnv(4), policy_kwargs=dict(reward_weights_init="normal"))
+
+
+def test_reward_features_bias_option(tmp_path):
+    """Without biases, training on one one-hot state leaves the first layer's features of another state untouched."""
+    env = DeepSea(size=4)
+    kwargs = copy.deepcopy(SU_DEEP_SEA_KWARGS)
+    with_bias = SU("MlpPolicy", env, seed=0, **kwargs)
+    assert [name for name, _ in with_bias.policy.su_net.phi_net.named_parameters()] == [
+        "0.weight",
+        "0.bias",
+        "2.weight",
+        "2.bias",
+    ]
+    kwargs["policy_kwargs"]["reward_features_bias"] = False
+    model = SU("MlpPolicy", env, seed=0, **kwargs)
+    assert [name for name, _ in model.policy.su_net.phi_net.named_parameters()] == ["0.weight", "2.weight"]
+    states = th.eye(16).reshape(16, 4, 4)
+    for network, changes_other_state in ((with_bias.policy.su_net, True), (model.policy.su_net, False)):
+        first_layer = network.phi_net[:2]
+        before = first_layer(states[5].reshape(1, -1)).detach().clone()
+        optimizer = th.optim.SGD(network.parameters(), lr=0.1)
+        for _ in range(5):
+            phi, _ = network.features(states[:1])
+            optimizer.zero_grad()
+            ((phi[:, 0] @ th.ones(20)) - 1.0).square().mean().backward()
+            optimizer.step()
+        after = first_layer(states[5].reshape(1, -1)).detach()
+        assert (not th.equal(before, after)) == changes_other_state
+    model.save(tmp_path / "model.zip")
+    loaded = SU.load(tmp_path / "model.zip")
+    assert loaded.policy.su_net.reward_features_bias is False
+    assert loaded.policy._get_constructor_parameters()["reward_features_bias"] is False
+    with pytest.raises(ValueError, match="reward_features_bias must be True or False"):
+        SU("MlpPolicy", IdentityEnv(4), policy_kwargs=dict(reward_features_bias=1))

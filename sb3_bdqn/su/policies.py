@@ -84,6 +84,7 @@ class SUNetwork(BasePolicy):
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param reward_weights_init: Initial w: ``"zero"`` or ``"xavier"``
+    :param reward_features_bias: Whether the linear layers of the phi head have biases
     """
 
     action_space: spaces.Discrete
@@ -103,10 +104,13 @@ class SUNetwork(BasePolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         reward_weights_init: Literal["zero", "xavier"] = "zero",
+        reward_features_bias: bool = True,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if not isinstance(reward_features_bias, bool):
+            raise ValueError(f"reward_features_bias must be True or False, got {reward_features_bias!r}")
         if reward_weights_init not in ("zero", "xavier"):
             raise ValueError(f"reward_weights_init must be 'zero' or 'xavier', got {reward_weights_init!r}")
         if reward_features_dim <= 0 or any(int(units) <= 0 for units in phi_net_arch):
@@ -133,7 +137,10 @@ class SUNetwork(BasePolicy):
         torso_layers = create_mlp(features_dim, net_arch[-1], net_arch[:-1], activation_fn) if net_arch else []
         self.torso = nn.Sequential(*torso_layers, activation_fn()) if net_arch else nn.Identity()
         width = self.n_actions * reward_features_dim
-        self.phi_net = nn.Sequential(*create_mlp(torso_dim, width, phi_net_arch, activation_fn), nn.ReLU())
+        self.reward_features_bias = reward_features_bias
+        self.phi_net = nn.Sequential(
+            *create_mlp(torso_dim, width, phi_net_arch, activation_fn, with_bias=reward_features_bias), nn.ReLU()
+        )
         for layer in self.phi_net:
             if isinstance(layer, nn.Linear):
                 nn.init.xavier_normal_(layer.weight)
@@ -197,6 +204,7 @@ class SUNetwork(BasePolicy):
                 activation_fn=self.activation_fn,
                 features_extractor=self.features_extractor,
                 reward_weights_init=self.reward_weights_init,
+                reward_features_bias=self.reward_features_bias,
             )
         )
         return data
@@ -333,6 +341,7 @@ class SUQNetwork(BasePolicy):
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param reward_weights_init: Initial w: ``"zero"`` or ``"xavier"`` (see :class:`SUNetwork`)
+    :param reward_features_bias: Whether the linear layers of the phi head have biases (see :class:`SUPolicy`)
     :param su_net: The SU network to use (default: a new one from the arguments above)
     """
 
@@ -353,6 +362,7 @@ class SUQNetwork(BasePolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         reward_weights_init: Literal["zero", "xavier"] = "zero",
+        reward_features_bias: bool = True,
         su_net: SUNetwork | None = None,
     ) -> None:
         super().__init__(
@@ -373,6 +383,7 @@ class SUQNetwork(BasePolicy):
                 activation_fn,
                 normalize_images,
                 reward_weights_init,
+                reward_features_bias,
             )
         self.su_net = su_net
         self.features_dim = su_net.features_dim
@@ -431,6 +442,12 @@ class SUPolicy(BasePolicy):
         140 / 400 / 250 against 250 / 250 / 400, CartPole-v1 return after 2e4 steps 218 against 125 (medians over
         3 and 5 seeds, ``benchmarks/results/su_weights_init``). With every reward 0, w = 0 is a fixed point and
         phi does not train until a reward arrives.
+    :param reward_features_bias: Whether the linear layers of the phi head have biases (True, as the authors' code).
+        On one-hot states the biases are the only parameters of the head's first layer that every state shares, and
+        with the output layer's they move the features of every state, visited or not, whenever the reward
+        regression moves: fitting noisy rewards of the visited states then switches off the ReLU features of the
+        unvisited ones, which take their posterior variance with them. False leaves an unvisited state's features
+        to the shared weights alone.
     """
 
     su_net: SUNetwork
@@ -455,6 +472,7 @@ class SUPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         reward_weights_init: Literal["zero", "xavier"] = "zero",
+        reward_features_bias: bool = True,
     ) -> None:
         super().__init__(
             observation_space,
@@ -480,6 +498,7 @@ class SUPolicy(BasePolicy):
             "activation_fn": self.activation_fn,
             "normalize_images": normalize_images,
             "reward_weights_init": reward_weights_init,
+            "reward_features_bias": reward_features_bias,
         }
         self._build(lr_schedule)
 
@@ -556,6 +575,7 @@ class SUPolicy(BasePolicy):
                 shared_successor_features=self.net_args["shared_successor_features"],
                 activation_fn=self.net_args["activation_fn"],
                 reward_weights_init=self.net_args["reward_weights_init"],
+                reward_features_bias=self.net_args["reward_features_bias"],
                 lr_schedule=self._dummy_schedule,  # dummy lr schedule, not needed for loading policy alone
                 optimizer_class=self.optimizer_class,
                 optimizer_kwargs=self.optimizer_kwargs,
@@ -600,6 +620,7 @@ class CnnPolicy(SUPolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
     :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (their Atari code)
+    :param reward_features_bias: Whether the linear layers of the phi head have biases (see :class:`SUPolicy`)
     """
 
     def __init__(
@@ -620,6 +641,7 @@ class CnnPolicy(SUPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         reward_weights_init: Literal["zero", "xavier"] = "zero",
+        reward_features_bias: bool = True,
     ) -> None:
         super().__init__(
             observation_space,
@@ -638,6 +660,7 @@ class CnnPolicy(SUPolicy):
             optimizer_class,
             optimizer_kwargs,
             reward_weights_init,
+            reward_features_bias,
         )
 
 
@@ -662,6 +685,7 @@ class MultiInputPolicy(SUPolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
     :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (their Atari code)
+    :param reward_features_bias: Whether the linear layers of the phi head have biases (see :class:`SUPolicy`)
     """
 
     def __init__(
@@ -682,6 +706,7 @@ class MultiInputPolicy(SUPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         reward_weights_init: Literal["zero", "xavier"] = "zero",
+        reward_features_bias: bool = True,
     ) -> None:
         super().__init__(
             observation_space,
@@ -700,4 +725,5 @@ class MultiInputPolicy(SUPolicy):
             optimizer_class,
             optimizer_kwargs,
             reward_weights_init,
+            reward_features_bias,
         )

@@ -91,13 +91,15 @@ SU_DEEP_SEA_KWARGS: dict[str, Any] = dict(
 )
 
 #: ``SU_DEEP_SEA_KWARGS`` with ``pi_hat`` estimated from joint draws of w at the acting spread, so that it is the acting
-#: policy's own action probabilities and does not turn greedy on noisy rewards: the configuration of the stochastic
-#: Deep Sea results (docs: results, Deep Sea).
+#: policy's own action probabilities and does not turn greedy on noisy rewards, and a phi head without biases, so that
+#: fitting the noisy rewards of visited states does not switch off the features of unvisited ones: the configuration
+#: of the stochastic Deep Sea results (docs: results, Deep Sea).
 SU_STOCHASTIC_DEEP_SEA_KWARGS: dict[str, Any] = {
     **copy.deepcopy(SU_DEEP_SEA_KWARGS),
     "policy_draws": "joint",
     "policy_noise_scale": 1.0,
 }
+SU_STOCHASTIC_DEEP_SEA_KWARGS["policy_kwargs"]["reward_features_bias"] = False
 
 
 def thompson_probabilities(q_values: th.Tensor, q_stds: th.Tensor, n_samples: int) -> th.Tensor:
