@@ -148,15 +148,16 @@ class NoiseDiagnostics(BaseCallback):
         reached = max(self.depths)
         new = min(reached, psi.shape[0] - 1)
         gap_mean = float(dpsi[new] @ weights)
+        # L^-1 dpsi: its column norms are the gaps' posterior stds, its Gram matrix their covariances
+        whitened = th.linalg.solve_triangular(chol[0], dpsi[: new + 1].T, upper=False)
+        diagonal_stds = whitened.norm(dim=0)
         # Thompson's margin at each diagonal cell reached: the mean gap in units of its posterior std
-        diagonal_stds = blr.predictive_std(chol, dpsi[: new + 1], th.zeros(new + 1, dtype=th.long))
         margins = (dpsi[: new + 1] @ weights) / diagonal_stds.clamp_min(1e-12)
         # How alike the draws' gaps are along the diagonal: deep exploration needs one draw to go right everywhere
-        whitened = th.linalg.solve_triangular(chol[0], dpsi[: new + 1].T, upper=False)
         correlations = (whitened.T @ whitened) / th.outer(diagonal_stds, diagonal_stds).clamp_min(1e-24)
         pairs = th.triu_indices(new + 1, new + 1, offset=1)
         mean_correlation = float(correlations[pairs[0], pairs[1]].mean()) if new > 0 else float("nan")
-        gap_std = float(blr.predictive_std(chol, dpsi[new : new + 1], th.zeros(1, dtype=th.long))[0])
+        gap_std = float(diagonal_stds[new])
         phi_new = phi[new, self.right[new]].unsqueeze(0)
         with th.no_grad():
             cell_norms = model.su_net.features(self.cells)[0].norm(dim=-1).mean(dim=-1).numpy()
