@@ -90,14 +90,15 @@ SU_DEEP_SEA_KWARGS: dict[str, Any] = dict(
     max_grad_norm=None,
 )
 
-#: ``SU_DEEP_SEA_KWARGS`` with ``pi_hat`` estimated from joint draws of w at the acting spread, so that it is the acting
-#: policy's own action probabilities and does not turn greedy on noisy rewards, and a phi head without biases, so that
-#: fitting the noisy rewards of visited states does not switch off the features of unvisited ones: the configuration
-#: of the stochastic Deep Sea results (docs: results, Deep Sea).
+#: ``SU_DEEP_SEA_KWARGS`` with ``pi_hat`` estimated from joint draws of w, so that it does not turn greedy on the noise
+#: in w, at a tenth of the acting spread, so that psi does not average over both branches wherever the draws are
+#: undecided (which weighs a cell k steps ahead by 2^-k), and a phi head without biases, so that fitting the noisy
+#: rewards of visited states does not switch off the features of unvisited ones: the configuration of the
+#: stochastic Deep Sea results, chosen on tuning seeds (docs: results, Deep Sea).
 SU_STOCHASTIC_DEEP_SEA_KWARGS: dict[str, Any] = {
     **copy.deepcopy(SU_DEEP_SEA_KWARGS),
     "policy_draws": "joint",
-    "policy_noise_scale": 1.0,
+    "policy_noise_scale": 0.1,
 }
 SU_STOCHASTIC_DEEP_SEA_KWARGS["policy_kwargs"]["reward_features_bias"] = False
 
