@@ -221,6 +221,15 @@ class StopWhenDeepSeaSolved(BaseCallback):
                 return False
         return True
 
+    def state_dict(self) -> dict[str, int]:
+        """:return: the episode counts, which a paused run saves (:mod:`sb3_bdqn.zoo.resume`)"""
+        return {"n_episodes": self.n_episodes, "n_bad": self.n_bad}
+
+    def load_state_dict(self, state: dict[str, int]) -> None:
+        """:param state: counts from :meth:`state_dict`: a resumed run goes on counting from them"""
+        self.n_episodes = int(state["n_episodes"])
+        self.n_bad = int(state["n_bad"])
+
     def _solved(self) -> bool:
         if self.n_episodes < self.min_episodes:
             return False

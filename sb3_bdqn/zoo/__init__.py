@@ -1,7 +1,8 @@
 """
 rl-zoo3 integration: the zoo's own ``train`` / ``enjoy`` / ``record_video`` with ``bdqn``, ``su`` and ``ddqn``
-registered (:mod:`~sb3_bdqn.zoo.registration`), their Optuna samplers (:mod:`~sb3_bdqn.zoo.hyperparams_opt`) and
-the seeds-by-envs sweep harness (:mod:`~sb3_bdqn.zoo.benchmark`).
+registered (:mod:`~sb3_bdqn.zoo.registration`), their Optuna samplers (:mod:`~sb3_bdqn.zoo.hyperparams_opt`),
+pausing and resuming runs (:mod:`~sb3_bdqn.zoo.resume`) and the seeds-by-envs sweep harness
+(:mod:`~sb3_bdqn.zoo.benchmark`).
 
 ``rl_zoo3`` is imported lazily: importing this package does not need it.
 """

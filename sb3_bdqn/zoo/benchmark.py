@@ -16,11 +16,19 @@ Layout of ``OUT`` (the zoo's own, so that ``python -m rl_zoo3.plots.all_plots -f
   id with ``/`` replaced by ``-`` and the env kwargs appended (``MinAtar-Breakout-v1``, ``DeepSea-v0_size10``);
   ``K = seed + 1`` (the zoo numbers runs from 1; ``--exp-id 0`` means "latest" to ``enjoy.py``).
 * ``OUT/staging/<algo>/<TAG>_<K>/``: the ``-f`` folder of a run in progress; moved to ``OUT/logs`` when the process
-  succeeds (a failed run stays there with its ``train.log``). A rerun skips the finished runs and starts the others
-  afresh.
+  succeeds (a failed run stays there with its ``train.log``). A rerun skips the finished runs, resumes the paused ones
+  and starts the others afresh.
 * ``OUT/results.csv`` (one row per run, with the DeepSea scores) and ``OUT/summary.md`` (per environment, IQM over
   seeds with rliable's stratified-bootstrap 95% CIs: numbers the zoo's plotting scripts only draw). Rows of runs
   this sweep has no row for (earlier sweeps into the same folder) are kept.
+
+Pausing (local backend): SIGTERM or SIGINT (Ctrl-C) to the harness starts no further run and pauses the running
+ones at their next episode end (the training processes run ``--resumable``: :mod:`sb3_bdqn.zoo.resume`); their
+staging folders keep the model and the replay buffer. A rerun of the same command resumes each from there, in a new
+zoo run folder of its staging folder; when it finishes, the earlier parts' Monitor files (``part<i>.0.monitor.csv``,
+which SB3's ``load_results`` and the zoo's plots read with the last part's ``0.monitor.csv``) and evaluations join
+the finished run folder, and ``result.json`` sums the parts' wall clocks. A run longer than the time a machine is
+held thus runs in parts. A second signal ends the harness at once (the training processes go on and pause).
 
 Learning curves, bootstrap bands and rliable's aggregate plots come from the zoo's plotting scripts on ``OUT/logs``
 (documentation: guide/rl_zoo, "Sweeps and plots"). ``--backend ray`` runs the training processes as Ray tasks (a local
@@ -41,9 +49,11 @@ import json
 import math
 import os
 import shutil
+import signal
 import site
 import subprocess
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -201,10 +211,25 @@ class RunSpec:
         """Whether the run left its marker (a rerun skips it)."""
         return (self.run_dir / MARKER).is_file()
 
+    def zoo_dirs(self) -> list[Path]:
+        """:return: the zoo's run folders inside the staging folder (one per part of a paused run), oldest first"""
+        folders = {path.parent for path in self.staging_dir.glob(f"{self.algo}/*/*.monitor.csv")}
+        return sorted(folders, key=lambda folder: int(folder.name.rpartition("_")[2]))
+
     def zoo_dir(self) -> Path | None:
-        """:return: the zoo's run folder inside the staging folder (monitor, evaluations, model), None before it exists"""
-        candidates = sorted(path.parent for path in self.staging_dir.glob(f"{self.algo}/*/*.monitor.csv"))
-        return candidates[-1] if candidates else None
+        """:return: the zoo's (latest) run folder inside the staging folder, None before it exists"""
+        folders = self.zoo_dirs()
+        return folders[-1] if folders else None
+
+    def paused_model(self) -> Path | None:
+        """:return: the model of a paused run (the zoo's ``<ENV>.zip`` beside ``paused.json``), None if not paused"""
+        from sb3_bdqn.zoo.resume import PAUSED_FILE
+
+        folder = self.zoo_dir()
+        if folder is None or not (folder / PAUSED_FILE).is_file():
+            return None
+        model = folder / (folder.name.rpartition("_")[0] + ".zip")
+        return model if model.is_file() else None
 
     def log_dir(self) -> Path | None:
         """:return: the folder with the run's logs: ``run_dir`` once finished, else the zoo's folder in staging"""
@@ -345,15 +370,24 @@ def source_pythonpath() -> str | None:
     return str(PACKAGE_PARENT) + (os.pathsep + existing if existing else "")
 
 
+#: Set once the sweep is to pause (local backend: the first SIGTERM / SIGINT): no further run starts
+_PAUSE = threading.Event()
+#: Training processes running now, and the lock that orders their start against a pause
+_RUNNING: set[subprocess.Popen] = set()
+_RUNNING_LOCK = threading.Lock()
+#: Wall clocks of the earlier parts of a paused run, in its staging folder
+PARTS_FILE = "wall_clock_parts.json"
+
+
 def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str, Any]:
     """
-    Train one run (unless it is finished) and return its row. The same function runs in a Ray task for
-    ``--backend ray``.
+    Train one run (unless it is finished), resuming it if it was paused, and return its row. The same function runs
+    in a Ray task for ``--backend ray``.
 
-    Leftovers of an unfinished run (crashed or interrupted before) are deleted first so that the zoo starts
-    afresh. The process runs in the staging folder, its output goes to ``train.log``; when it succeeds, the zoo's run
-    folder becomes ``run_dir`` and everything else of the staging folder (``train.log``, relative ``-tb`` folders...)
-    moves into it.
+    Leftovers of an unfinished run that was not paused (crashed or killed before) are deleted first so that the zoo
+    starts afresh. The process runs in the staging folder, its output goes to ``train.log``; when it succeeds, the zoo's
+    run folder becomes ``run_dir`` (with the Monitor files and evaluations of the earlier parts of a paused run) and
+    everything else of the staging folder (``train.log``, relative ``-tb`` folders...) moves into it.
 
     :param run: the run
     :param num_threads: torch threads (and ``OMP_NUM_THREADS``) of the training process
@@ -362,24 +396,41 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
     """
     if run.finished:
         return finished_row(run, status="done (skipped)")
-    for folder in (run.staging_dir, run.run_dir):
-        if folder.exists():
-            shutil.rmtree(folder)
-    run.staging_dir.mkdir(parents=True)
-    command = run.command(num_threads, zoo_args)
+    if _PAUSE.is_set():
+        return {**run_metrics(run), "status": "not started (sweep paused)"}
+    paused = run.paused_model()
+    if paused is None:
+        for folder in (run.staging_dir, run.run_dir):
+            if folder.exists():
+                shutil.rmtree(folder)
+        run.staging_dir.mkdir(parents=True)
+    elif run.run_dir.exists():
+        shutil.rmtree(run.run_dir)
+    resume = ["-i", str(paused)] if paused is not None else []
+    command = run.command(num_threads, ["--resumable", *resume, *zoo_args])
+    parts_path = run.staging_dir / PARTS_FILE
+    parts: list[float] = json.loads(parts_path.read_text()) if paused is not None and parts_path.is_file() else []
     start = time.perf_counter()
     log_path = run.staging_dir / "train.log"
-    with open(log_path, "w") as log:
+    with open(log_path, "a" if paused is not None else "w") as log:
         log.write(" ".join(command) + "\n")
         log.flush()
-        env = subprocess_env(num_threads)
-        result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=run.staging_dir, check=False)
-    wall_clock = time.perf_counter() - start
+        returncode = _train(command, log, subprocess_env(num_threads), run.staging_dir)
+    parts.append(time.perf_counter() - start)
     zoo_dir = run.zoo_dir()
-    if result.returncode != 0 or zoo_dir is None:
-        row = {**run_metrics(run), "wall_clock_s": wall_clock}
-        row["status"] = f"failed (exit {result.returncode}, see {log_path})"
+    if returncode != 0 or zoo_dir is None:
+        if paused is not None:  # the paused part stays the latest: a rerun resumes it again
+            for folder in run.zoo_dirs():
+                if int(folder.name.rpartition("_")[2]) > int(paused.parent.name.rpartition("_")[2]):
+                    shutil.rmtree(folder)
+        row = {**run_metrics(run), "wall_clock_s": sum(parts)}
+        row["status"] = f"failed (exit {returncode}, see {log_path})"
         return row
+    if run.paused_model() is not None:
+        parts_path.write_text(json.dumps(parts))
+        return {**run_metrics(run), "wall_clock_s": sum(parts), "status": "paused (rerun to resume)"}
+    parts_path.unlink(missing_ok=True)
+    _join_parts(run.zoo_dirs())
     run.run_dir.parent.mkdir(parents=True, exist_ok=True)
     zoo_dir.rename(run.run_dir)
     for item in run.staging_dir.iterdir():
@@ -387,9 +438,65 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
             item.rename(run.run_dir / item.name)
     shutil.rmtree(run.staging_dir)
     # The scheduling priority the training process ran at (a Ray worker's niceness is inherited): timings need it
-    marker = dict(wall_clock_s=wall_clock, niceness=os.nice(0), command=command)
+    marker = dict(wall_clock_s=sum(parts), niceness=os.nice(0), command=command, parts=len(parts))
     (run.run_dir / MARKER).write_text(json.dumps(marker, indent=2))
-    return {**run_metrics(run), "wall_clock_s": wall_clock, "status": "done"}
+    return {**run_metrics(run), "wall_clock_s": sum(parts), "status": "done"}
+
+
+def _train(command: list[str], log: Any, env: dict[str, str], cwd: Path) -> int:
+    """
+    Run one training process to its end and return its exit status. It runs in a session of its own, so that a
+    Ctrl-C in the terminal reaches the harness only, which then pauses it (:func:`_request_pause`).
+    """
+    with _RUNNING_LOCK:
+        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=cwd, start_new_session=True)
+        _RUNNING.add(process)
+        if _PAUSE.is_set():  # the pause came between the check in execute() and the start
+            process.send_signal(signal.SIGTERM)
+    try:
+        return process.wait()
+    finally:
+        with _RUNNING_LOCK:
+            _RUNNING.discard(process)
+
+
+def _request_pause(signum: int, frame: Any) -> None:
+    """Signal handler of a local sweep: start no further run, pause the running ones; a second signal ends the harness."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    print(f"\n{signal.Signals(signum).name}: pausing the running runs at their next episode end", file=sys.stderr)
+    with _RUNNING_LOCK:
+        _PAUSE.set()
+        for process in _RUNNING:
+            process.send_signal(signal.SIGTERM)
+
+
+def _join_parts(parts: Sequence[Path]) -> None:
+    """
+    Put what the earlier parts of a resumed run logged into its last part's folder, and delete them (their models
+    and replay buffers are superseded): their Monitor files as ``part<i>.<name>``, their evaluations before the last
+    part's in ``evaluations.npz``.
+
+    :param parts: the zoo's run folders of the run, oldest first (one for a run that never paused)
+    """
+    *earlier, last = parts
+    if not earlier:
+        return
+    evaluations: list[dict[str, np.ndarray]] = []
+    for index, part in enumerate(earlier, start=1):
+        for monitor in part.glob("*monitor.csv"):
+            monitor.rename(last / f"part{index}.{monitor.name}")
+        if (part / "evaluations.npz").is_file():
+            with np.load(part / "evaluations.npz") as data:
+                evaluations.append(dict(data))
+    if (last / "evaluations.npz").is_file() and evaluations:
+        with np.load(last / "evaluations.npz") as data:
+            evaluations.append(dict(data))
+        keys = set.intersection(*(set(part) for part in evaluations))
+        joined: dict[str, Any] = {key: np.concatenate([part[key] for part in evaluations]) for key in keys}
+        np.savez(last / "evaluations.npz", **joined)
+    for part in earlier:
+        shutil.rmtree(part)
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -737,7 +844,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     Run the sweep, then write ``results.csv`` and ``summary.md`` in ``--out``.
 
     :param argv: arguments (default ``sys.argv[1:]``); those after a lone ``--`` go to the zoo
-    :return: exit status (1 when a run failed)
+    :return: exit status (1 when a run failed, was paused or did not start)
     """
     from tqdm import tqdm
 
@@ -774,7 +881,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.backend == "ray":
                 run_ray(runs, args.num_threads, zoo_args, on_row, args.ray_address, args.jobs * args.num_threads)
             else:
-                run_local(runs, args.num_threads, zoo_args, args.jobs, on_row)
+                _PAUSE.clear()
+                handlers = {signum: signal.signal(signum, _request_pause) for signum in (signal.SIGTERM, signal.SIGINT)}
+                try:
+                    run_local(runs, args.num_threads, zoo_args, args.jobs, on_row)
+                finally:
+                    for signum, handler in handlers.items():
+                        signal.signal(signum, handler)
         rows = [finished[index] for index in range(len(runs))]  # in plan order
 
     earlier = earlier_rows(args.out / "results.csv", rows)
@@ -784,11 +897,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         envs = list(labels.values())
     write_csv(earlier + rows, args.out / "results.csv")
     write_summary(earlier + rows, envs, args.out / "summary.md", args.bootstrap_reps)
-    failed = [row for row in rows if not str(row.get("status", "")).startswith("done")]  # this sweep's runs
-    for row in failed:
+    unfinished = [row for row in rows if not str(row.get("status", "")).startswith("done")]  # this sweep's runs
+    for row in unfinished:
         print(f"{row['algo']} {row['env']} seed {row['seed']}: {row['status']}", file=sys.stderr)
     print(f"wrote {args.out / 'results.csv'} and {args.out / 'summary.md'}; runs in {args.out / 'logs'}")
-    return 1 if failed else 0
+    if _PAUSE.is_set():
+        print("sweep paused: the same command resumes it", file=sys.stderr)
+    return 1 if unfinished else 0
 
 
 if __name__ == "__main__":

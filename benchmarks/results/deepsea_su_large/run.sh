@@ -8,7 +8,9 @@
 # no time limits, so handle_timeout_termination is off): about 10 GB per run at N = 100, 14 GB at N = 120, one run
 # at a time (JOBS=1) on a 24 GB machine. Measured on this CPU: N = 60 0.3-0.4 s, N = 80 0.6 s per episode (beside one
 # other process); expect more at N = 100, i.e. 2 h or more per 10,000 episodes.
-# Resumable (finished runs are skipped). SIZES narrows the 3-seed sizes (e.g. SIZES=60) and then skips N = 120;
+# Resumable: finished runs are skipped, and a run longer than a session runs in parts. `pkill -TERM -f sb3_bdqn.zoo.benchmark`
+# pauses the running run after its current episode (it saves its replay buffer, about 10 GB at N = 100, in its staging
+# folder), and the same command resumes it. SIZES narrows the 3-seed sizes (e.g. SIZES=60) and then skips N = 120;
 # SEEDS narrows their seeds (e.g. SEEDS=0).
 # Run from the repository root:
 #   nohup bash benchmarks/results/deepsea_su_large/run.sh > benchmarks/results/deepsea_su_large/run.log 2>&1 &

@@ -5,7 +5,8 @@
 # score of a size cannot change after 2^N + 100 episodes (that only binds for N = 10 and 12).
 # A run stops once solved under bsuite's stochastic rule (sb3_bdqn.envs.deep_sea_scoring.StopWhenDeepSeaSolved with
 # threshold 0.8, checked at the episodes bsuite logs from episode 100 on). Resumable: finished runs (result.json)
-# are skipped, an interrupted run restarts afresh. Run from the repository root:
+# are skipped, `pkill -TERM -f sb3_bdqn.zoo.benchmark` pauses the running ones (the same command resumes them), and a
+# run killed otherwise restarts afresh. Run from the repository root:
 #   nohup bash benchmarks/results/deepsea_su_stochastic/run.sh > benchmarks/results/deepsea_su_stochastic/run.log 2>&1 &
 # SIZES narrows the sizes (e.g. SIZES="$(seq 10 2 30)"); JOBS (default 2) training processes at a time, one per core.
 # SEEDS (default 0 1 2) and MAX_EPISODES (default 10000) set the seeds and the episode cap, e.g. for tuning seeds.
