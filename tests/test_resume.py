@@ -122,17 +122,19 @@ def test_the_pause_waits_for_an_episode_end_and_yields_to_a_stop(tmp_path, stop)
 
 def test_a_paused_sweep_resumes_its_runs(tmp_path, monkeypatch):
     """
-    SIGTERM to the harness (sent by the training process itself at step 123) pauses the run at the first rollout
-    start that is an episode start (DQN's preset trains every 4 steps, episodes last 5: step 140); the same command
-    resumes it to its budget. The finished run folder has both parts' Monitor files, the
-    evaluations on their uninterrupted schedule, the summed wall clock, and no replay buffer.
+    SIGTERM to the harness (sent by the training process itself at steps 123 and 203) pauses the run at the first
+    rollout start that is an episode start (DQN's preset trains every 4 steps, episodes last 5: steps 140 and 220); the
+    same command resumes it, up to its budget. Only the latest pause keeps a replay buffer; the finished run folder
+    has the parts' Monitor files, the evaluations on their uninterrupted schedule, the summed wall clock, and no
+    replay buffer.
     """
     monkeypatch.setenv("PYTHONPATH", str(SIGNALS))
     out = tmp_path / "bench"
     args = ["--algos", "dqn", "--envs", "DeepSea-v0@size=5", "--seeds", "0", "-n", "300", "--eval-freq", "100"]
     args += ["--eval-episodes", "2", "--conf-dir", str(ROOT / "benchmarks" / "hyperparams"), "--out", str(out)]
     args += ["--bootstrap-reps", "100", "--", "-params", "learning_starts:100", "target_update_interval:50"]
-    args += ["callback:[{'signal_callback.SignalAt': {'step': 123, 'parent': True}}]"]
+    signals = ", ".join(f"{{'signal_callback.SignalAt': {{'step': {step}, 'parent': True}}}}" for step in (123, 203))
+    args += [f"callback:[{signals}]"]
     [run] = benchmark.plan(benchmark.make_parser().parse_args(args[: args.index("--")]))
 
     assert benchmark.main(args) == 1
@@ -141,17 +143,24 @@ def test_a_paused_sweep_resumes_its_runs(tmp_path, monkeypatch):
     assert not run.finished and run.paused_model() is not None
     assert (run.paused_model().parent / REPLAY_BUFFER_FILE).is_file()
 
-    assert benchmark.main(args) == 0  # the counter goes on from 140: the signal at 123 does not come again
+    # The counter goes on from 140: the signal at 123 does not come again, the one at 203 pauses at 220
+    assert benchmark.main(args) == 1
+    first, second = run.zoo_dirs()
+    assert json.loads((second / PAUSED_FILE).read_text())["num_timesteps"] == 220
+    assert (second / REPLAY_BUFFER_FILE).is_file() and not (first / REPLAY_BUFFER_FILE).exists()  # superseded
+
+    assert benchmark.main(args) == 0
     results = pd.read_csv(out / "results.csv")
     assert list(results["status"]) == ["done"]
     assert list(results["timesteps"]) == [300] and list(results["episodes"]) == [60]
-    assert sorted(path.name for path in run.run_dir.glob("*monitor.csv")) == ["0.monitor.csv", "part1.0.monitor.csv"]
+    monitors = sorted(path.name for path in run.run_dir.glob("*monitor.csv"))
+    assert monitors == ["0.monitor.csv", "part1.0.monitor.csv", "part2.0.monitor.csv"]
     assert load_results(str(run.run_dir))["l"].sum() == 300
     timesteps, returns = benchmark.load_evaluations(run.run_dir)
     np.testing.assert_array_equal(timesteps, [100, 200, 300])
     assert returns.shape == (3, 2)
     assert not list(run.run_dir.rglob(REPLAY_BUFFER_FILE)) and not list(run.run_dir.rglob(PAUSED_FILE))
     marker = json.loads((run.run_dir / benchmark.MARKER).read_text())
-    assert marker["parts"] == 2 and marker["wall_clock_s"] == pytest.approx(results["wall_clock_s"].iloc[0])
+    assert marker["parts"] == 3 and marker["wall_clock_s"] == pytest.approx(results["wall_clock_s"].iloc[0])
     assert not run.staging_dir.exists()
-    assert (run.run_dir / "train.log").read_text().count("--resumable") == 2  # both parts' commands, appended
+    assert (run.run_dir / "train.log").read_text().count("--resumable") == 3  # the parts' commands, appended

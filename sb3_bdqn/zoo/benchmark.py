@@ -427,7 +427,11 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
         row["status"] = f"failed (exit {returncode}, see {log_path})"
         return row
     if run.paused_model() is not None:
+        from sb3_bdqn.zoo.resume import REPLAY_BUFFER_FILE
+
         parts_path.write_text(json.dumps(parts))
+        for part in run.zoo_dirs()[:-1]:  # superseded by the new pause's (GBs each for large observations)
+            (part / REPLAY_BUFFER_FILE).unlink(missing_ok=True)
         return {**run_metrics(run), "wall_clock_s": sum(parts), "status": "paused (rerun to resume)"}
     parts_path.unlink(missing_ok=True)
     _join_parts(run.zoo_dirs())
