@@ -164,3 +164,22 @@ def test_a_paused_sweep_resumes_its_runs(tmp_path, monkeypatch):
     assert marker["parts"] == 3 and marker["wall_clock_s"] == pytest.approx(results["wall_clock_s"].iloc[0])
     assert not run.staging_dir.exists()
     assert (run.run_dir / "train.log").read_text().count("--resumable") == 3  # the parts' commands, appended
+
+
+@pytest.mark.parametrize("steps", [37, 1300])
+def test_the_replay_buffer_is_saved_by_its_filled_rows(tmp_path, steps):
+    """The pause's pickle holds the filled rows only, and loads (SB3's load_replay_buffer) to the same buffer."""
+    from sb3_bdqn.zoo.resume import save_replay_buffer
+
+    model = DQN("MlpPolicy", "CartPole-v1", learning_starts=10_000, buffer_size=1000, seed=0)
+    model.learn(steps)
+    save_replay_buffer(model.replay_buffer, tmp_path / "buffer.pkl")
+    model.save_replay_buffer(tmp_path / "plain.pkl")
+    filled = min(steps, 1000) / 1000
+    assert (tmp_path / "buffer.pkl").stat().st_size < (filled + 0.05) * (tmp_path / "plain.pkl").stat().st_size
+    loaded = DQN("MlpPolicy", "CartPole-v1", buffer_size=1000)
+    loaded.load_replay_buffer(tmp_path / "buffer.pkl")
+    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        np.testing.assert_array_equal(getattr(loaded.replay_buffer, name), getattr(model.replay_buffer, name), err_msg=name)
+    assert (loaded.replay_buffer.pos, loaded.replay_buffer.full) == (model.replay_buffer.pos, model.replay_buffer.full)
+    assert isinstance(model.replay_buffer.observations, np.ndarray)  # the saved buffer is left as it was

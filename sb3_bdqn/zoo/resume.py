@@ -21,6 +21,7 @@ process as it seeded the first one, and the environment starts a new episode.
 from __future__ import annotations
 
 import json
+import pickle
 import signal
 import threading
 from collections.abc import Sequence
@@ -29,6 +30,7 @@ from types import FrameType
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
 #: Written into the run folder when a run pauses
@@ -75,6 +77,59 @@ def read_paused(model_path: str | Path) -> dict[str, Any] | None:
     """
     path = Path(model_path).parent / PAUSED_FILE
     return json.loads(path.read_text()) if path.is_file() else None
+
+
+def save_replay_buffer(buffer: ReplayBuffer, path: Path) -> None:
+    """
+    Pickle a replay buffer as SB3's ``save_replay_buffer`` does (``load_replay_buffer`` and the zoo's ``-i`` read
+    it), but with only its filled rows: SB3 allocates a buffer's arrays at full capacity and the pages stay
+    unallocated until written, while a plain pickle writes, and its loading allocates, every row (17 GB for 1e6
+    Deep Sea observations of 46 x 46 floats, a quarter of them filled). Unpickled, each array again has its full
+    capacity, zeros past the filled rows, allocated as they are written.
+
+    :param buffer: the buffer (``ReplayBuffer`` or ``DictReplayBuffer``; any array attribute with ``buffer_size``
+        rows, or dict of them, is stored by its filled rows)
+    :param path: the file
+    """
+    n_rows = buffer.buffer_size if buffer.full else buffer.pos
+    replaced: dict[str, Any] = {}
+    for name, value in vars(buffer).items():
+        if isinstance(value, np.ndarray) and value.shape[:1] == (buffer.buffer_size,):
+            replaced[name] = value
+        elif (
+            isinstance(value, dict)
+            and value
+            and all(isinstance(item, np.ndarray) and item.shape[:1] == (buffer.buffer_size,) for item in value.values())
+        ):
+            replaced[name] = value
+    try:
+        for name, value in replaced.items():
+            if isinstance(value, dict):
+                setattr(buffer, name, {key: _FilledRows(item, n_rows) for key, item in value.items()})
+            else:
+                setattr(buffer, name, _FilledRows(value, n_rows))
+        with open(path, "wb") as file:
+            pickle.dump(buffer, file, protocol=pickle.HIGHEST_PROTOCOL)
+    finally:
+        for name, value in replaced.items():
+            setattr(buffer, name, value)
+
+
+class _FilledRows:
+    """An array pickled by its first ``n_rows`` rows; it unpickles to the whole array (:func:`_zeros_with_rows`)."""
+
+    def __init__(self, array: np.ndarray, n_rows: int) -> None:
+        self.array = array
+        self.n_rows = n_rows
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _zeros_with_rows, (self.array.shape, self.array.dtype, self.array[: self.n_rows])
+
+
+def _zeros_with_rows(shape: tuple[int, ...], dtype: np.dtype, rows: np.ndarray) -> np.ndarray:
+    array = np.zeros(shape, dtype=dtype)  # untouched pages take no memory
+    array[: len(rows)] = rows
+    return array
 
 
 class ContinueStepCount(BaseCallback):
@@ -178,8 +233,9 @@ class PauseOnSignal(BaseCallback):
     def pause(self) -> None:
         """Save the replay buffer and :data:`PAUSED_FILE`."""
         self.save_path.mkdir(parents=True, exist_ok=True)
-        if hasattr(self.model, "save_replay_buffer"):  # off-policy algorithms; on-policy ones need only the model
-            self.model.save_replay_buffer(self.save_path / REPLAY_BUFFER_FILE)
+        buffer = getattr(self.model, "replay_buffer", None)
+        if buffer is not None:  # off-policy algorithms; on-policy ones need only the model
+            save_replay_buffer(buffer, self.save_path / REPLAY_BUFFER_FILE)
         states = [
             {"class": type(callback).__qualname__, "state": callback.state_dict()}  # type: ignore[attr-defined]
             for callback in stateful_callbacks(self.inner.callbacks)
