@@ -228,8 +228,14 @@ def classify(kwargs: Mapping[str, Any]) -> tuple[str, bool]:
 
 
 def read_monitor(path: Path) -> pd.DataFrame:
-    """:return: the Monitor CSV (one row per episode), without its JSON header line"""
-    return pd.read_csv(path, skiprows=1)
+    """
+    :param path: a run's ``0.monitor.csv``
+    :return: the run's Monitor log, one row per episode: that file and, for a run resumed after a pause, the earlier
+        parts' ``part<i>.0.monitor.csv`` beside it, in time order (SB3's ``load_results``)
+    """
+    from stable_baselines3.common.monitor import load_results
+
+    return load_results(str(path.parent))
 
 
 def budget_in_episodes(budget: int, size: int) -> int:

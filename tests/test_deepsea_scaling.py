@@ -43,7 +43,7 @@ def write_run(
     if treasure is not None:
         columns["treasure"] = treasure
     with open(run_dir / "0.monitor.csv", "w") as file:
-        file.write(json.dumps({"t_start": 0.0, "env_id": "DeepSea-v0"}) + "\n")
+        file.write("#" + json.dumps({"t_start": 0.0, "env_id": "DeepSea-v0"}) + "\n")  # the Monitor header
         pd.DataFrame(columns).to_csv(file, index=False)
     return dict(
         algo=algo, env=env.label, env_id="DeepSea-v0", env_kwargs=json.dumps(env.kwargs),
