@@ -420,9 +420,9 @@ def execute(run: RunSpec, num_threads: int, zoo_args: Sequence[str]) -> dict[str
     zoo_dir = run.zoo_dir()
     if returncode != 0 or zoo_dir is None:
         if paused is not None:  # the paused part stays the latest: a rerun resumes it again
-            for folder in run.zoo_dirs():
-                if int(folder.name.rpartition("_")[2]) > int(paused.parent.name.rpartition("_")[2]):
-                    shutil.rmtree(folder)
+            parts_so_far = run.zoo_dirs()
+            for folder in parts_so_far[parts_so_far.index(paused.parent) + 1 :]:
+                shutil.rmtree(folder)
         row = {**run_metrics(run), "wall_clock_s": sum(parts)}
         row["status"] = f"failed (exit {returncode}, see {log_path})"
         return row
