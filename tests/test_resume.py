@@ -183,3 +183,34 @@ def test_the_replay_buffer_is_saved_by_its_filled_rows(tmp_path, steps):
         np.testing.assert_array_equal(getattr(loaded.replay_buffer, name), getattr(model.replay_buffer, name), err_msg=name)
     assert (loaded.replay_buffer.pos, loaded.replay_buffer.full) == (model.replay_buffer.pos, model.replay_buffer.full)
     assert isinstance(model.replay_buffer.observations, np.ndarray)  # the saved buffer is left as it was
+
+
+def test_sparse_observations_are_compressed_and_a_truncated_file_is_an_error(tmp_path, monkeypatch):
+    """One-hot rows (Deep Sea's) compress by orders of magnitude, across chunks, and a cut file fails loudly."""
+    from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    from sb3_bdqn.zoo import resume
+
+    monkeypatch.setattr(resume, "_CHUNK_BYTES", 4096)  # many chunks each way
+    size = 20
+    space = gym.spaces.Box(0, 1, (size * size,), np.float32)
+    buffer = ReplayBuffer(5000, space, gym.spaces.Discrete(2), optimize_memory_usage=True, handle_timeout_termination=False)
+    rng = np.random.default_rng(0)
+    for step in range(3000):
+        obs = np.zeros((1, size * size), np.float32)
+        obs[0, (step % size) * size + rng.integers(step % size + 1)] = 1
+        buffer.add(obs, obs, np.array([rng.integers(2)]), np.array([0.0]), np.array([step % size == size - 1]), [{}])
+    path = tmp_path / "buffer.pkl"
+    resume.save_replay_buffer(buffer, path)
+    filled_bytes = 3000 * size * size * 4
+    assert path.stat().st_size < filled_bytes / 50
+    loaded = load_from_pkl(path)
+    for name in ("observations", "actions", "rewards", "dones"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(buffer, name), err_msg=name)
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(Exception):  # pickle's own error when the cut falls between the arrays
+        load_from_pkl(path)
+    _, (shape, dtype, n_rows, packed) = resume._FilledRows(buffer.observations, 3000).__reduce__()
+    with pytest.raises(ValueError, match="truncated"):
+        resume._unpack(shape, dtype, n_rows, packed[: len(packed) // 2])

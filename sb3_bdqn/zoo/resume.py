@@ -24,6 +24,7 @@ import json
 import pickle
 import signal
 import threading
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -82,16 +83,19 @@ def read_paused(model_path: str | Path) -> dict[str, Any] | None:
 def save_replay_buffer(buffer: ReplayBuffer, path: Path) -> None:
     """
     Pickle a replay buffer as SB3's ``save_replay_buffer`` does (``load_replay_buffer`` and the zoo's ``-i`` read
-    it), but with only its filled rows: SB3 allocates a buffer's arrays at full capacity and the pages stay
-    unallocated until written, while a plain pickle writes, and its loading allocates, every row (17 GB for 1e6
-    Deep Sea observations of 46 x 46 floats, a quarter of them filled). Unpickled, each array again has its full
-    capacity, zeros past the filled rows, allocated as they are written.
+    it), but with only its filled rows, zlib-compressed. SB3 allocates a buffer's arrays at full capacity and the
+    pages stay unallocated until written, while a plain pickle writes, and its loading allocates, every row (17 GB for
+    1e6 Deep Sea observations of 46 x 46 floats, a quarter of them filled). Compressed, sparse observations shrink
+    by two to three orders of magnitude (one-hot Deep Sea states: about 12 bytes a row at N = 100), image frames
+    several-fold. Unpickled, each array again has its full capacity, zeros past the filled rows, decompressed in
+    place: loading needs the memory of the filled rows once, not twice.
 
     :param buffer: the buffer (``ReplayBuffer`` or ``DictReplayBuffer``; any array attribute with ``buffer_size``
         rows, or dict of them, is stored by its filled rows)
     :param path: the file
     """
-    n_rows = buffer.buffer_size if buffer.full else buffer.pos
+    # One row past pos: with optimize_memory_usage it holds the latest transition's next observation
+    n_rows = buffer.buffer_size if buffer.full else min(buffer.pos + 1, buffer.buffer_size)
     replaced: dict[str, Any] = {}
     for name, value in vars(buffer).items():
         if isinstance(value, np.ndarray) and value.shape[:1] == (buffer.buffer_size,):
@@ -115,20 +119,45 @@ def save_replay_buffer(buffer: ReplayBuffer, path: Path) -> None:
             setattr(buffer, name, value)
 
 
+#: Bytes compressed or decompressed at a time: bounds the memory beyond the array itself
+_CHUNK_BYTES = 1 << 26
+
+
 class _FilledRows:
-    """An array pickled by its first ``n_rows`` rows; it unpickles to the whole array (:func:`_zeros_with_rows`)."""
+    """An array pickled by its first ``n_rows`` rows, compressed; it unpickles to the whole array (:func:`_unpack`)."""
 
     def __init__(self, array: np.ndarray, n_rows: int) -> None:
         self.array = array
         self.n_rows = n_rows
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return _zeros_with_rows, (self.array.shape, self.array.dtype, self.array[: self.n_rows])
+        raw = _raw_bytes(np.ascontiguousarray(self.array[: self.n_rows])).data
+        compressor = zlib.compressobj()
+        packed = [compressor.compress(raw[start : start + _CHUNK_BYTES]) for start in range(0, len(raw), _CHUNK_BYTES)]
+        packed.append(compressor.flush())
+        return _unpack, (self.array.shape, self.array.dtype.str, self.n_rows, b"".join(packed))
 
 
-def _zeros_with_rows(shape: tuple[int, ...], dtype: np.dtype, rows: np.ndarray) -> np.ndarray:
-    array = np.zeros(shape, dtype=dtype)  # untouched pages take no memory
-    array[: len(rows)] = rows
+def _raw_bytes(array: np.ndarray) -> np.ndarray:
+    """The bytes of a C-contiguous array, as a flat uint8 view (no copy)."""
+    return array.reshape(-1).view(np.uint8)
+
+
+def _unpack(shape: tuple[int, ...], dtype: str, n_rows: int, packed: bytes) -> np.ndarray:
+    array = np.zeros(shape, dtype=np.dtype(dtype))  # untouched pages take no memory
+    target = _raw_bytes(array[:n_rows])
+    decompressor = zlib.decompressobj()
+    written = 0
+    pending: bytes = packed
+    while not decompressor.eof:
+        out = decompressor.decompress(pending, _CHUNK_BYTES)
+        if not out and not decompressor.unconsumed_tail:
+            break
+        target[written : written + len(out)] = np.frombuffer(out, dtype=np.uint8)
+        written += len(out)
+        pending = decompressor.unconsumed_tail
+    if written != target.size or not decompressor.eof:
+        raise ValueError(f"a paused replay buffer's array is truncated: {written} of {target.size} bytes")
     return array
 
 
