@@ -166,7 +166,10 @@ MinAtar/Breakout-v1: &minatar-bdqn
   # precision trace (posterior/prior_share), the means were shrunk to ~0 and the most-taken action won
   # (Breakout: no-op 100% of greedy steps, eval 0.4 at 1e5). Prior 1: 3.4 at 1e5, 7.3 at 5e5 (docs/guide/tuning.md).
   prior_variance: 1.0
-  noise_variance: 1.0
+  # Not the paper's fixed 1: the targets' residual variance ended at 0.004-0.32 in the tuning runs, so draws at a
+  # fixed 1 were ~2-16x too wide. Empirical Bayes (the residual variance at each refresh), chosen on tuning seeds
+  # 100-101 of Seaquest, Freeway and Breakout (docs/guide/tuning.md).
+  noise_variance: 'auto'
   loss: huber
   loss_weights: mean  # as CartPole-v1
 
