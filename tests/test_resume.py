@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
 from pathlib import Path
 
@@ -209,7 +210,7 @@ def test_sparse_observations_are_compressed_and_a_truncated_file_is_an_error(tmp
     for name in ("observations", "actions", "rewards", "dones"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(buffer, name), err_msg=name)
     path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
-    with pytest.raises(Exception):  # pickle's own error when the cut falls between the arrays
+    with pytest.raises((pickle.UnpicklingError, EOFError, ValueError)):  # pickle's, or ours inside an array
         load_from_pkl(path)
     _, (shape, dtype, n_rows, packed) = resume._FilledRows(buffer.observations, 3000).__reduce__()
     with pytest.raises(ValueError, match="truncated"):
