@@ -5,9 +5,9 @@
 # Memory: the preset keeps the last 1,000,000 transitions (10,000 episodes at N = 100), and a float32 N x N one-hot
 # observation would need 2 x 40 kB per transition at N = 100 (80 GB). So the observations are stored as uint8
 # (gymnasium's DtypeObservation: the same 0/1 values) and once per transition (optimize_memory_usage; Deep Sea has
-# no time limits, so handle_timeout_termination is off): about 10 GB per run at N = 100, 14 GB at N = 120, one run
-# at a time (JOBS=1) on a 24 GB machine. Measured on this CPU: N = 60 0.3-0.4 s, N = 80 0.6 s per episode (beside one
-# other process); expect more at N = 100, i.e. 2 h or more per 10,000 episodes.
+# no time limits, so handle_timeout_termination is off): about 10.4 GB per run at N = 100 (two fit side by side in 24 GB,
+# JOBS=2), 14 GB at N = 120 (alone). Measured per episode: N = 60 0.3-0.4 s, N = 80 0.6 s, N = 100 0.84 s on an AMD EPYC
+# (beside one other process); N = 100 0.44 s on an Intel Xeon with AVX-512 (two runs side by side).
 # Resumable: finished runs are skipped, and a run longer than a session runs in parts. `pkill -TERM -f sb3_bdqn.zoo.benchmark`
 # pauses the running run after its current episode (it saves its replay buffer, about 10 GB at N = 100, in its staging
 # folder), and the same command resumes it. SIZES narrows the 3-seed sizes (e.g. SIZES=60) and then skips N = 120;
