@@ -149,6 +149,8 @@ def test_a_paused_sweep_resumes_its_runs(tmp_path, monkeypatch):
     first, second = run.zoo_dirs()
     assert json.loads((second / PAUSED_FILE).read_text())["num_timesteps"] == 220
     assert (second / REPLAY_BUFFER_FILE).is_file() and not (first / REPLAY_BUFFER_FILE).exists()  # superseded
+    results = pd.read_csv(out / "results.csv")
+    assert list(results["timesteps"]) == [220] and list(results["episodes"]) == [44]  # both parts' episodes
 
     assert benchmark.main(args) == 0
     results = pd.read_csv(out / "results.csv")

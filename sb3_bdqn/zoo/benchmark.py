@@ -287,6 +287,7 @@ def run_metrics(run: RunSpec) -> dict[str, Any]:
     :param run: a run (finished, or failed: then what its staging folder holds)
     :return: a row of :data:`RESULT_COLUMNS` (wall clock and status excluded)
     """
+    import pandas as pd
     from stable_baselines3.common.monitor import load_results
 
     from sb3_bdqn.envs.deep_sea_scoring import bad_episode_fraction, bsuite_solve_rule, episodes_to_solve
@@ -298,7 +299,9 @@ def run_metrics(run: RunSpec) -> dict[str, Any]:
     row.update(budget=run.budget, run_dir=str(log_dir or run.staging_dir))
     if log_dir is None:
         return row
-    monitor = load_results(str(log_dir))  # every *monitor.csv, in wall-clock order
+    # Every *monitor.csv, in wall-clock order: the finished run folder holds all parts', a paused run one folder per part
+    parts = [log_dir] if run.finished else run.zoo_dirs()
+    monitor = pd.concat([load_results(str(part)) for part in parts], ignore_index=True)
     returns = monitor["r"].to_numpy(dtype=np.float64)
     n_last = max(1, math.ceil(0.1 * len(returns)))
     row.update(timesteps=int(monitor["l"].sum()), episodes=len(returns))
