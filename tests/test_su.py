@@ -370,7 +370,7 @@ def test_loss_options(reward_loss):
     assert detached == trained
     assert all((gradient == 0).all() for gradient in detached_gradient)
     assert any((gradient != 0).any() for gradient in trained_gradient)
-    reward_part, successor_part, q_part, _ = model.losses(data)
+    reward_part, successor_part, q_part, _, _ = model.losses(data)
     (reward_part + successor_part + q_part).backward()
     assert all(parameter.grad is None for parameter in model.su_net_target.parameters())  # targets carry no gradient
     with th.no_grad():
@@ -379,6 +379,30 @@ def test_loss_options(reward_loss):
     expected_loss = F.smooth_l1_loss if reward_loss == "huber" else F.mse_loss
     assert detached[0] == pytest.approx(float(expected_loss(prediction, data.rewards.reshape(-1))), rel=1e-6)
     assert float(prediction.abs().sum()) > 0  # w has trained: the prediction compared is not identically 0
+
+
+def test_reward_features_active():
+    """
+    train/reward_features_active: the share of phi's units positive on some observation of the batch. Once the head's
+    output ReLU is off on every observation it is 0, and the reward loss gives the head and w no gradient.
+    """
+    model = small_model(IdentityEnv(3, ep_length=10), seed=0)
+    model.learn(40)
+    assert model.replay_buffer is not None
+    data = model.replay_buffer.sample(16)
+    with th.no_grad():
+        phi, _ = model.su_net.features(data.observations)
+    active = model.losses(data)[4]
+    assert 0 < active.item() == (phi.flatten(1) > 0).any(dim=0).float().mean().item()
+    model.train(gradient_steps=2, batch_size=16)
+    assert 0 < model.logger.name_to_value["train/reward_features_active"] <= 1
+    output = [layer for layer in model.su_net.phi_net if isinstance(layer, nn.Linear)][-1]
+    with th.no_grad():
+        output.bias.fill_(-1e3)
+    reward_loss, *_, active = model.losses(data)
+    assert active.item() == 0
+    gradients = th.autograd.grad(reward_loss, [*output.parameters(), model.su_net.reward_weights])
+    assert all((gradient == 0).all() for gradient in gradients)
 
 
 def test_predict_semantics():

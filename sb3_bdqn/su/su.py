@@ -696,15 +696,15 @@ class SU(OffPolicyAlgorithm):
         """
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
-        # Loss terms and pi_hat entropy per gradient step, kept as tensors (one synchronisation at the end)
+        # Loss terms, pi_hat entropy and live phi units per gradient step, kept as tensors (one synchronisation at the end)
         diagnostics: list[th.Tensor] = []
         # As BDQN: the optimizer moments of rarely-active units decay into slow float32 denormals on CPU.
         with flushed_denormals(self.device):
             for _ in range(gradient_steps):
                 data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-                reward_loss, successor_loss, q_loss, entropy = self.losses(data)
+                reward_loss, successor_loss, q_loss, entropy, active = self.losses(data)
                 loss = reward_loss + successor_loss + q_loss
-                diagnostics.append(th.stack([reward_loss.detach(), successor_loss.detach(), q_loss.detach(), entropy]))
+                diagnostics.append(th.stack([reward_loss.detach(), successor_loss.detach(), q_loss.detach(), entropy, active]))
 
                 self.policy.optimizer.zero_grad()
                 loss.backward()
@@ -714,19 +714,25 @@ class SU(OffPolicyAlgorithm):
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        reward_loss_mean, successor_loss_mean, q_loss_mean, entropy_mean = th.stack(diagnostics).mean(dim=0).tolist()
+        reward_loss_mean, successor_loss_mean, q_loss_mean, entropy_mean, active_mean = (
+            th.stack(diagnostics).mean(dim=0).tolist()
+        )
         self.logger.record("train/reward_loss", reward_loss_mean)
         self.logger.record("train/successor_loss", successor_loss_mean)
         self.logger.record("train/q_loss", q_loss_mean)
         self.logger.record("train/loss", reward_loss_mean + successor_loss_mean + q_loss_mean)
         self.logger.record("train/policy_entropy", entropy_mean)
+        self.logger.record("train/reward_features_active", active_mean)
 
-    def losses(self, data: ReplayBufferSamples) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+    def losses(self, data: ReplayBufferSamples) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """
-        SU's three losses on one minibatch, and the mean entropy of ``pi_hat`` at s' (a diagnostic).
+        SU's three losses on one minibatch, and two diagnostics: the mean entropy of ``pi_hat`` at s', and the share
+        of phi's |A| d units that are positive on at least one observation of the batch (0: phi = 0 there, so the
+        reward regression has no gradient and the posterior gets no data; the head ends in a ReLU, and units that are
+        off on every state stay off).
 
         :param data: Replay samples
-        :return: ``(reward_loss, successor_loss, q_loss, policy_entropy)``
+        :return: ``(reward_loss, successor_loss, q_loss, policy_entropy, reward_features_active)``
         """
         rows = th.arange(data.actions.shape[0], device=self.device)
         actions = data.actions.long().reshape(-1)
@@ -757,7 +763,9 @@ class SU(OffPolicyAlgorithm):
             reward_loss = F.mse_loss(reward_prediction, rewards)
         successor_loss = F.smooth_l1_loss(psi_taken, successor_targets)
         q_loss = F.smooth_l1_loss((psi_taken @ weights).unsqueeze(-1), q_targets)
-        return reward_loss, successor_loss, q_loss, entropy
+        with th.no_grad():
+            active = (phi.flatten(1) > 0).any(dim=0).float().mean()
+        return reward_loss, successor_loss, q_loss, entropy, active
 
     def policy_probabilities(self, successor_features: th.Tensor, weights: th.Tensor) -> th.Tensor:
         """
