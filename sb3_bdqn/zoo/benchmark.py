@@ -284,7 +284,7 @@ def run_metrics(run: RunSpec) -> dict[str, Any]:
     """
     Per-run numbers for ``results.csv`` from the run's logs (the Monitor files read by SB3's ``load_results``).
 
-    :param run: a run (finished, or failed: then what its staging folder holds)
+    :param run: a run (finished; or paused or failed: then what the parts in its staging folder hold)
     :return: a row of :data:`RESULT_COLUMNS` (wall clock and status excluded)
     """
     import pandas as pd
