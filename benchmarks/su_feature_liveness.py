@@ -25,16 +25,15 @@ before training, so that phi = 0 throughout and SU explores through psi alone (u
 """
 
 import argparse
-import ast
 import copy
 import time
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
+from su_noise_diagnostics import _literal  # the same name=value parsing (this script's folder is on sys.path)
 
 from sb3_bdqn import SU
 from sb3_bdqn.common import blr
@@ -114,14 +113,6 @@ class LivenessLog(BaseCallback):
                         flush=True,
                     )
         return not (self.stop_when_solved and self.solved_at() is not None)
-
-
-def _literal(text: str) -> Any:
-    """A Python literal, or the text itself."""
-    try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError):
-        return text
 
 
 def main() -> None:
