@@ -40,6 +40,9 @@ def main() -> None:
     for row in sorted(rows, key=lambda row: (row["algo"], int(row["seed"]))):
         run_dir = Path(row["run_dir"])
         name = row["env_id"].replace("/", "-")
+        if not (run_dir / f"{name}.zip").exists():
+            print(f"{row['algo']:5s} seed {row['seed']}: no saved model in {run_dir}")
+            continue
         stats_path = run_dir / name
         hyperparams, _ = get_saved_hyperparams(str(stats_path))
         env_kwargs = ast.literal_eval(row["env_kwargs"]) if row["env_kwargs"] else {}

@@ -48,6 +48,43 @@ def test_aggregate_iqm_normalises_per_env(tmp_path: Path):
     assert constant.returncode != 0 and "['b']" in constant.stderr
 
 
+def test_aggregate_iqm_scores_the_last_evaluations(tmp_path: Path):
+    """--last-evaluations K: each run's mean over its last K evaluations; a later --out replaces the same run."""
+    import numpy as np
+
+    script = SCRIPT.parent / "aggregate_iqm.py"
+
+    def sweep(folder: Path, curves: dict[tuple[str, int], list[float]]) -> None:
+        lines = ["algo,env,seed,final_eval_mean,run_dir"]
+        for (algo, seed), curve in curves.items():
+            run_dir = folder / "logs" / algo / f"a_{seed + 1}"
+            run_dir.mkdir(parents=True)
+            results = np.repeat(np.array(curve)[:, None], 2, axis=1)  # two evaluation episodes per evaluation
+            np.savez(run_dir / "evaluations.npz", timesteps=np.arange(len(curve)), results=results)
+            lines.append(f"{algo},a,{seed},{curve[-1]},{run_dir}")
+        (folder / "results.csv").write_text("\n".join(lines) + "\n")
+
+    # "up" tops the final evaluations only; over the last three "flat" is ahead
+    sweep(tmp_path / "first", {("up", 0): [0, 0, 0, 9], ("flat", 0): [5, 5, 5, 5], ("up", 1): [0, 0, 0, 9]})
+    command = [sys.executable, str(script), "--envs", "a", "--reps", "50", "--per-env", "--out", str(tmp_path / "first")]
+
+    def per_env(*extra: str) -> dict[str, str]:
+        output = subprocess.run([*command, *extra], check=True, capture_output=True, text=True, timeout=120).stdout
+        rows = [line.split() for line in output.splitlines() if line.startswith("  a ")]
+        return {row[1]: " ".join(row[2:]) for row in rows}
+
+    # the second sweep adds flat's seed 1 and reruns up's seed 1, which replaces the first sweep's
+    sweep(tmp_path / "second", {("flat", 1): [5, 5, 5, 5], ("up", 1): [1, 1, 1, 1]})
+    assert per_env(str(tmp_path / "second")) == {"flat": "5 (5, 5)", "up": "5 (9, 1)"}
+    assert per_env(str(tmp_path / "second"), "--last-evaluations", "3") == {"flat": "5 (5, 5)", "up": "2 (3, 1)"}
+    # a sweep folder moved elsewhere: its runs are found under OUT/logs although results.csv names the old paths
+    (tmp_path / "first").rename(tmp_path / "moved")
+    command[-1] = str(tmp_path / "moved")
+    assert per_env(str(tmp_path / "second"), "--last-evaluations", "3") == {"flat": "5 (5, 5)", "up": "2 (3, 1)"}
+    too_few = subprocess.run([*command, "--last-evaluations", "5"], capture_output=True, text=True, timeout=120)
+    assert too_few.returncode != 0 and "fewer evaluations" in too_few.stderr
+
+
 def test_su_noise_diagnostics_prints_a_window_line_and_the_summary():
     script = SCRIPT.parent / "su_noise_diagnostics.py"
     command = [sys.executable, str(script), "--variant", "reward_noise", "--size", "4", "--episodes", "40"]
