@@ -3,8 +3,8 @@
 # (benchmarks/su_feature_liveness.py; docs/results/deepsea.md, "What explores at these sizes"). Tuning seeds 100 and
 # 101, mapping seed 42, N = 50 for 3,000 episodes: the Deep Sea settings (SU_DEEP_SEA_KWARGS), the same with the phi
 # head switched off from the start (--features-off), and with a phi head without biases. N = 100: the head switched
-# off, with the replay of ../deepsea_su_large/run.sh, up to bsuite's solve. Then the saved models of the N = 100 runs.
-# The models are the N = 100 runs' of ../deepsea_su_large/run.sh, kept in their (git-ignored) run folders. An argument
+# off, with the replay of ../deepsea_su_large/run.sh, up to bsuite's solve. Then the saved models of the N = 100 and 120 runs.
+# The models are the N = 100 and 120 runs' of ../deepsea_su_large/run.sh, kept in their (git-ignored) run folders. An argument
 # runs one part (n50, n100 or models; the two runs' parts side by side: one core each). Run from the repository root:
 #   nohup bash benchmarks/results/su_feature_liveness/run.sh [n50|n100|models] > /dev/null 2>&1 &
 set -euo pipefail
@@ -30,5 +30,5 @@ if [[ $PART == all || $PART == n100 ]]; then
     --stop-when-solved
 fi
 if [[ $PART == all || $PART == models ]]; then
-  live models_deepsea_su_large --models benchmarks/results/deepsea_su_large/logs/su/DeepSea-v0_size100_*/{best_model,DeepSea-v0}.zip
+  live models_deepsea_su_large --models benchmarks/results/deepsea_su_large/logs/su/DeepSea-v0_size1[02]0_*/{best_model,DeepSea-v0}.zip
 fi
