@@ -153,6 +153,7 @@ class Run:
     :param variant: the Deep Sea variant (:func:`classify`)
     :param stochastic_rule: whether the variant is scored by bsuite's ``deep_sea_stochastic`` rule
     :param treasure_rate: fraction of episodes that found the treasure
+    :param first_treasure: the first episode (1-based) that found it; None: none did, or no Monitor log says
     :param from_results_csv: read from its ``results.csv`` row, without a Monitor log (:func:`run_from_row`): solve
         times over every episode (the harness's), no mean depth before solving
     :param unavailable: thresholds of the variant's rules whose solve time is unknown without the Monitor log (not in
@@ -171,6 +172,7 @@ class Run:
     variant: str = DETERMINISTIC
     stochastic_rule: bool = False
     treasure_rate: float = math.nan
+    first_treasure: int | None = None
     from_results_csv: bool = False
     unavailable: set[float] = field(default_factory=set)
 
@@ -355,7 +357,10 @@ def _load_run(label: str, row: pd.Series, kwargs: dict[str, Any], monitor: pd.Da
         before = depth[: run.solved - 1] if run.solved is not None else depth
         run.mean_depth_before_solved = float(before.mean()) if before.size else math.nan
     if "treasure" in monitor and len(monitor):
-        run.treasure_rate = float(monitor["treasure"].to_numpy(dtype=np.float64).mean())
+        treasures = monitor["treasure"].to_numpy(dtype=np.float64)
+        run.treasure_rate = float(treasures.mean())
+        hits = np.flatnonzero(treasures > 0)
+        run.first_treasure = int(hits[0]) + 1 if hits.size else None
     return run
 
 
@@ -552,6 +557,12 @@ def _summary_row(algo: str, part: Sequence[Run], sizes: Sequence[int]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def _first_treasure_cell(run: Run) -> str:
+    if run.first_treasure is not None:
+        return str(run.first_treasure)
+    return "-" if run.from_results_csv or math.isnan(run.treasure_rate) else "none"  # "-": no log says
+
+
 def _size_row(size: int, at: Sequence[Run], sizes: Sequence[int]) -> str:
     rule, alt = at[0].rule.threshold, at[0].alt_rule.threshold
     cells = [str(size), str(len(at)), _solve_cell(median_of(at), all(run.known() for run in at))]
@@ -563,6 +574,7 @@ def _size_row(size: int, at: Sequence[Run], sizes: Sequence[int]) -> str:
     cells.append(_fmt(_nanmean([run.mean_depth for run in at]), 2))
     cells.append(_fmt(_nanmean([run.mean_depth_before_solved for run in at]), 2))
     cells.append(_fmt(_nanmean([run.treasure_rate for run in at]), 3))
+    cells.append(", ".join(_first_treasure_cell(run) for run in at))
     cells.append(", ".join(str(run.episodes) for run in at))
     cells.append(", ".join(_fmt(run.wall_clock_s) for run in at))
     budgets = ", ".join(f"{budget:,}" for budget in sorted({run.budget_episodes for run in at}))
@@ -627,8 +639,8 @@ def report(runs: Sequence[Run], sizes: Sequence[int], every_episode: bool = Fals
         lines += [
             f"| N | seeds | episodes to solve, bsuite rule {rule.text} (median) | per seed (bsuite rule) "
             f"| per seed (alt {alt.text}) | counts | mean depth (all episodes) | mean depth before solved "
-            "| treasure rate | episodes run | wall-clock s per run | note |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| treasure rate | first treasure, per seed | episodes run | wall-clock s per run | note |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for size in sorted({run.size for run in part}):
             at = sorted((run for run in part if run.size == size), key=lambda run: run.seed)

@@ -258,6 +258,7 @@ def test_sizes_beyond_bsuite_have_their_own_budget(tmp_path: Path, scaling: dict
     assert beyond.beyond_bsuite and beyond.budget_episodes == 20_000
     assert beyond.solved == 14_999 and beyond.counts()
     assert beyond.treasure_rate == pytest.approx(6_501 / 20_000)
+    assert beyond.first_treasure == 13_500 and runs[10].first_treasure is None  # N = 10 has no treasure column
     assert runs[50].budget_episodes == 10_000 and runs[50].solved is None and not runs[50].counts()
     # bsuite's score: N = 10 of the 21 sizes; N = 60 does not enter it
     assert scaling["scores"](list(runs.values()), list(scaling["BSUITE_SIZES"])) == {0: pytest.approx(1 / 21)}
@@ -268,7 +269,7 @@ def test_sizes_beyond_bsuite_have_their_own_budget(tmp_path: Path, scaling: dict
     assert "| su | 2 of 21 (10, 50); beyond bsuite's sweep (not scored): 60 | 3 | 0.048 [0.048] |" in report
     row_60 = next(line for line in report.splitlines() if line.startswith("| 60 |"))
     assert row_60.startswith("| 60 | 1 | 14999 | 14999 | 16874 | 1/1 |")  # alt: 0.8 from episode 1
-    assert "| 0.325 |" in row_60 and "beyond bsuite's sweep: own budget (20,000 episodes), not scored |" in row_60
+    assert "| 0.325 | 13500 |" in row_60 and "beyond bsuite's sweep: own budget (20,000 episodes), not scored |" in row_60
     assert next(line for line in report.splitlines() if line.startswith("| 50 |")).startswith("| 50 | 1 | not solved |")
     # named in --sizes, it is scored (within its own budget)
     assert scaling["scores"](list(runs.values()), [10, 60]) == {0: 1.0}
@@ -389,7 +390,8 @@ def test_runs_without_monitor_log_from_results_csv(tmp_path: Path, scaling: dict
     )
     table = sections["su: deep_sea_stochastic"]
     assert (
-        "| 10 | 1 | n/a | n/a | 38 | 0/1 | 2.50 | - | 0.250 | 100 | 30 | 1 of 1 from results.csv (no monitor log) |" in table
+        "| 10 | 1 | n/a | n/a | 38 | 0/1 | 2.50 | - | 0.250 | - | 100 | 30 | 1 of 1 from results.csv (no monitor log) |"
+        in table
     )
     assert "| 12 | 1 | 140 | 140 | 120 | 1/1 |" in table
     det_table = sections["su: deep_sea"]
