@@ -17,7 +17,7 @@ import csv
 from pathlib import Path
 
 import numpy as np
-from final_scores import iqm  # benchmarks/final_scores.py (this script's folder)
+from scipy import stats
 
 from sb3_bdqn.zoo.benchmark import iqm_with_ci, load_evaluations
 
@@ -81,14 +81,15 @@ def main() -> None:
     estimates = iqm_with_ci(scores, args.reps)  # the harness's own (seeded, so reruns print the same CIs)
     what = "final evaluations" if args.last_evaluations == 1 else f"means of the last {args.last_evaluations} evaluations"
     print(f"IQM of min-max normalised {what} over {len(seeds)} seeds x {len(args.envs)} envs, 95% CI:")
-    for algo, (aggregate, low_ci, high_ci) in estimates.items():
-        print(f"  {algo:6s} {aggregate:.3f} [{low_ci:.3f}, {high_ci:.3f}]")
+    for algo, (iqm, low_ci, high_ci) in estimates.items():
+        print(f"  {algo:6s} {iqm:.3f} [{low_ci:.3f}, {high_ci:.3f}]")
     if args.per_env:
         print(f"Per environment, IQM over seeds of the {what} (per seed):")
         for env in args.envs:
             for algo in algos:
                 values = [final[algo, env, seed] for seed in seeds]
-                print(f"  {env} {algo:6s} {iqm(values):.3g} ({', '.join(f'{value:.3g}' for value in values)})")
+                iqm = stats.trim_mean(values, proportiontocut=0.25)
+                print(f"  {env} {algo:6s} {iqm:.3g} ({', '.join(f'{value:.3g}' for value in values)})")
 
 
 if __name__ == "__main__":
