@@ -13,6 +13,8 @@ Overhead of BDQN over SB3's DQN, measured side by side in one run.
 
     python benchmarks/overhead.py                      # all of it (~15 min on 2 CPU cores)
     python benchmarks/overhead.py --skip-steps --skip-memory --posterior-batch-size 100000 --device cuda
+    python benchmarks/overhead.py --skip-posterior --skip-memory --models bdqn_two_passes \\
+        --bdqn-posterior-update-interval 2000 --bdqn-posterior-batch-size 2000   # BDQN's step time at another schedule
 """
 
 import argparse
@@ -37,12 +39,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack,
 
 from sb3_bdqn import BDQN, DDQN, SU
 
-MODEL_NAMES = ("bdqn", "bdqn_two_passes", "bdqn_unflushed", "bdqn_max", "dqn", "dqn_fused", "ddqn", "su")
+MODEL_NAMES = ("bdqn", "bdqn_two_passes", "bdqn_unflushed", "dqn", "dqn_fused", "ddqn", "su")
 LABELS = {
     "bdqn": "BDQN stacked pass",
     "bdqn_two_passes": "BDQN two passes",
     "bdqn_unflushed": "BDQN two passes without denormal flushing",
-    "bdqn_max": "BDQN double_q=False",
     "dqn": "DQN",
     "dqn_fused": "DQN fused Adam",
     "ddqn": "DDQN",
@@ -92,11 +93,11 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tu
         device=args.device,
         seed=0,
     )
-    # The paper's ratios (T_sample = T_target / 10, T_bayes = B = 10 T_target) at T_target = 1000
+    # By default the paper's ratios (T_sample = T_target / 10, T_bayes = B = 10 T_target) at T_target = 1000
     bdqn_kwargs: dict[str, Any] = dict(
-        sample_interval=100,
-        posterior_update_interval=10_000,
-        posterior_batch_size=10_000,
+        sample_interval=args.bdqn_sample_interval,
+        posterior_update_interval=args.bdqn_posterior_update_interval,
+        posterior_batch_size=args.bdqn_posterior_batch_size,
         policy_kwargs={**policy_kwargs, "optimizer_class": th.optim.Adam},
         **common,
     )
@@ -115,7 +116,6 @@ def step_times(env_id: str, policy_kwargs: dict, args: argparse.Namespace) -> tu
         "bdqn_two_passes": lambda: bdqn(False),
         # the CPU default without the denormal flushing of its gradient steps (sb3_bdqn.common.numerics), for comparison
         "bdqn_unflushed": lambda: bdqn(False),
-        "bdqn_max": lambda: bdqn(False, double_q=False),
         "dqn": lambda: DQN("MlpPolicy", make_env(env_id), policy_kwargs=policy_kwargs, **epsilon, **common),
         # SB3's DQN with the fused Adam kernel that SU uses by default: the like-for-like baseline for SU
         "dqn_fused": lambda: DQN(
@@ -310,6 +310,11 @@ def main() -> None:
     parser.add_argument("--skip-posterior", action="store_true")
     parser.add_argument("--skip-memory", action="store_true")
     parser.add_argument("--memory-batch-sizes", nargs="+", type=int, default=[10_000, 100_000])
+    parser.add_argument("--bdqn-sample-interval", type=int, default=100, help="BDQN's T_sample in the step timing")
+    parser.add_argument("--bdqn-posterior-update-interval", type=int, default=10_000, help="BDQN's T_bayes in the step timing")
+    parser.add_argument(
+        "--bdqn-posterior-batch-size", type=int, default=10_000, help="BDQN's B in the step timing (refreshes included)"
+    )
     parser.add_argument("--measure-memory", type=int, default=None, help=argparse.SUPPRESS)  # child process
     parser.add_argument(
         "--envs",
@@ -337,9 +342,10 @@ def main() -> None:
         }
         print(
             f"Step time, {args.rounds} interleaved rounds of {args.chunk} steps, train_freq 4, 1 gradient step, batch 32, "
-            f"DQN epsilon 0.05, BDQN T_sample 100, T_bayes = B = 10k, SU d = 64, 100 pi_hat draws, T_sample 250, "
+            f"DQN epsilon 0.05, BDQN T_sample {args.bdqn_sample_interval}, T_bayes {args.bdqn_posterior_update_interval:,}, "
+            f"B {args.bdqn_posterior_batch_size:,}, SU d = 64, 100 pi_hat draws, T_sample 250, "
             f"{args.threads} torch threads. "
-            "DDQN and BDQN (double_q=True, Eq. 9) need one more torso forward per gradient step than DQN; "
+            "DDQN and BDQN (Eq. 9) need one more torso forward per gradient step than DQN; "
             "BDQN runs it stacked with x (double_q_joint_pass=True; default on GPUs) or as a second pass (default on CPU)."
         )
         for env_id in args.envs:

@@ -3,7 +3,7 @@ SU and SB3's DQN with their constructor defaults on one task, seed by seed, side
 environment steps per second of each run, the per-seed SU/DQN ratio of steps/s, and the median of each.
 
     python benchmarks/su_defaults.py --n-timesteps 30000 --seeds 0 1 2
-    python benchmarks/su_defaults.py --algos su --seeds 100 101 --su-kwargs "dict(bootstrap_weights='online')"
+    python benchmarks/su_defaults.py --algos su --seeds 100 101 --su-kwargs "dict(policy_noise_scale=0.1)"
     python benchmarks/su_defaults.py --speed-rounds 6 --n-timesteps 4000   # steps/s only: alternating short runs
 
 Each seed trains SU, then DQN, one after the other in this process (one torch thread), so both see the same machine

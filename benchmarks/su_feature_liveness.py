@@ -57,7 +57,7 @@ def liveness(model: SU) -> dict[str, float]:
     active = phi.flatten(1) > 0
     diagonal = th.as_tensor(rows == columns, device=model.device)
     statistics = model.policy.posterior.statistics()
-    prior_variance, noise_variance = model.posterior_variances()
+    prior_variance, noise_variance = model.prior_variance, model.noise_variance
     _, precision_cholesky = blr.posterior(statistics, prior_variance, noise_variance)
     # A cell no update has touched keeps psi = psi_init (1, ..., 1): the std of its Q = psi^T w under Sigma
     untouched = th.full((1, net.reward_features_dim), float(net.psi_init or "nan"), dtype=th.float64)

@@ -95,7 +95,7 @@ class NoiseDiagnostics(BaseCallback):
     def _posterior(self) -> tuple[th.Tensor, th.Tensor]:
         model = self.model
         assert isinstance(model, SU)
-        return blr.posterior(model.policy.posterior.statistics(), *model.posterior_variances())
+        return blr.posterior(model.policy.posterior.statistics(), model.prior_variance, model.noise_variance)
 
     def _whitened(self, vector: th.Tensor, chol: th.Tensor) -> float:
         """sqrt(v^T Sigma^-1 v / d) with Sigma^-1 = L L^T: |L^T v| / sqrt(d)."""
@@ -206,7 +206,7 @@ class NoiseDiagnostics(BaseCallback):
 
 
 def _literal(text: str) -> Any:
-    """A Python literal, or the text itself (``thompson_mean=posterior`` needs no quotes)."""
+    """A Python literal, or the text itself (``policy_draws=joint`` needs no quotes)."""
     try:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError):

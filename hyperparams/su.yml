@@ -63,20 +63,13 @@ DeepSea-v0:
   # (deepsea_su.json "policy_arg").
   n_policy_samples: 20
   policy_noise_scale: 0.01
-  # Tabular: Sigma from every observation, none forgotten; the warm-up (none here: learning_starts 0) observed.
+  # Tabular: Sigma from every observation, none forgotten.
   posterior_decay: 0.0
-  decay_prior: False
-  observe_warmup: True
-  # The Q target: expected SARSA under pi_hat with the target network's w (with a target synced every step, the
-  # tabular code's one network); the tabular code bootstraps Q with a max (q_bootstrap: max), not used in the Deep Sea
-  # results.
-  bootstrap_weights: target
-  # Both code bases: the draws are centred on the SGD-trained w, and Sigma accumulates phi as computed when acting
-  # (docs/results/deepsea.md: what the two alternatives measured under noise).
-  thompson_mean: weights
+  # Both code bases: pi_hat from independent normal draws per action. SU's Q target is expected SARSA under pi_hat
+  # with the target network's w (with a target synced every step, the tabular code's one network; the tabular code
+  # bootstraps Q with a max, not used in the Deep Sea results); the draws are centred on the SGD-trained w and Sigma
+  # accumulates phi as computed when acting (docs/misc/experiments.md: what the alternatives measured).
   policy_draws: independent
-  refit_posterior: False
-  q_bootstrap: expected_sarsa
   # Tabular: MSE reward loss; phi(s, a) enters the psi target detached.
   reward_loss: mse
   detach_reward_features: True

@@ -60,23 +60,84 @@ def test_public_api():
     }
 
 
+def greedy_candidates(features: th.Tensor, weights: th.Tensor) -> set[int]:
+    """
+    The actions that can be the argmax of ``weights @ features`` computed in float32: those within the rounding bound
+    of a d-term dot product (``gamma_d |W| |phi|``) of the best, from the exact float64 product.
+
+    :param features: phi(x) of one observation, shape (d,)
+    :param weights: (|A|, d)
+    """
+    phi, w = features.double(), weights.double()
+    q = w @ phi
+    error = gamma(w.shape[1], U32) * (w.abs() @ phi.abs())
+    return set(th.nonzero(q + error >= (q - error).max()).reshape(-1).tolist())
+
+
 def test_mlp_cartpole_runs_and_logs():
-    logged: dict[str, list[float]] = {}
+    """
+    ``rollout/thompson_disagreement`` of each dump is the share of the compared acting steps since the previous dump
+    (every ``disagreement_every``-th) whose Thompson action differs from the posterior mean's greedy action, both
+    recomputed here from the policy on the observation acted on; some differ and some agree.
+    """
+    dumps: list[dict] = []
 
     class Capture(KVWriter):
         """What the logger writes at each dump."""
 
         def write(self, key_values: dict, key_excluded: dict, step: int = 0) -> None:
-            for key, value in key_values.items():
-                logged.setdefault(key, []).append(value)
+            dumps.append(dict(key_values))
 
     model = small_model(seed=0)
     model.set_logger(Logger(None, [Capture()]))
+    # compared steps since the last dump: how many, how many surely differ, how many rounding leaves undecided
+    window = dict(compared=0, differing=0, undecided=0)
+    expected: list[dict[str, int]] = []
+    n_acting = 0
+    sample_action, dump_logs = model._sample_action, model.dump_logs
+
+    def recording_sample_action(learning_starts: int, action_noise=None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal n_acting
+        head = model.policy.blr_head
+        acting = model.num_timesteps >= learning_starts
+        obs, draw, mean = model._last_obs.copy(), head.thompson_weights[0].clone(), head.posterior_mean.clone()
+        action, buffer_action = sample_action(learning_starts, action_noise, n_envs)
+        if acting:
+            n_acting += 1
+            with th.no_grad():
+                features = model.policy.feature_net(th.as_tensor(obs))[0]
+            thompson, greedy = greedy_candidates(features, draw), greedy_candidates(features, mean)
+            assert int(action[0]) in thompson
+            if n_acting % model.disagreement_every == 0:
+                window["compared"] += 1
+                if thompson.isdisjoint(greedy):
+                    window["differing"] += 1
+                elif len(thompson | greedy) > 1:
+                    window["undecided"] += 1
+        return action, buffer_action
+
+    def recording_dump_logs() -> None:
+        expected.append(dict(window))
+        window.update(compared=0, differing=0, undecided=0)
+        dump_logs()
+
+    model._sample_action = recording_sample_action  # type: ignore[method-assign]
+    model.dump_logs = recording_dump_logs  # type: ignore[method-assign]
     model.learn(600, log_interval=1)
-    assert "train/loss" in logged
-    # Read from the device once per dump: a rate in [0, 1] for every dump after learning starts
-    rates = logged["rollout/thompson_disagreement"]
-    assert len(rates) > 0 and all(0.0 <= rate <= 1.0 for rate in rates)
+    assert any("train/loss" in logs for logs in dumps)
+    assert len(dumps) == len(expected)
+    # Read from the device once per dump: no rate for a dump without compared steps (the random warm-up)
+    for logs, counts in zip(dumps, expected, strict=True):
+        rate = logs.get("rollout/thompson_disagreement")
+        if counts["compared"] == 0:
+            assert rate is None
+        else:
+            low, high = counts["differing"], counts["differing"] + counts["undecided"]
+            assert low / counts["compared"] <= rate <= high / counts["compared"]
+    compared = sum(counts["compared"] for counts in expected)
+    differing = sum(counts["differing"] for counts in expected)
+    agreeing = compared - differing - sum(counts["undecided"] for counts in expected)
+    assert differing > 0 and agreeing > 0
     assert model.n_posterior_updates == expected_refreshes(600)
     assert model.n_posterior_failures == 0
 
@@ -96,12 +157,69 @@ def test_cnn_fake_images():
     assert model.n_posterior_updates == expected_refreshes(300)
 
 
+def layer_structure(network: th.nn.Module) -> list[tuple]:
+    """The leaf modules of ``network`` in order, as (kind, sizes...), leaving out identities."""
+    described = []
+    for module in network.modules():
+        if list(module.children()) or isinstance(module, th.nn.Identity):
+            continue
+        if isinstance(module, th.nn.Conv2d):
+            described.append(
+                ("conv", module.in_channels, module.out_channels, module.kernel_size, module.stride, module.padding)
+            )
+        elif isinstance(module, th.nn.Linear):
+            described.append(("linear", module.in_features, module.out_features, module.bias is not None))
+        else:
+            described.append((type(module).__name__,))
+    return described
+
+
 def test_cnn_policy_is_the_papers_network():
+    """
+    CnnPolicy's torso is the Nature CNN of the paper (conv 32 8x8 stride 4, 64 4x4 stride 2, 64 3x3 stride 1, linear
+    to 512, ReLU after each) and nothing more: phi(x) is its output, and the BLR head regresses Q on it, d = 512 per
+    action, with no layer in between.
+    """
     env = FakeImageEnv(screen_height=84, screen_width=84, n_channels=4, discrete=True)
     model = BDQN("CnnPolicy", env, buffer_size=10)
-    assert model.policy.feature_net.phi_dim == 512
-    obs = th.as_tensor(env.observation_space.sample()[None]).permute(0, 3, 1, 2)
-    assert model.policy.feature_net(obs).shape == (1, 512)
+    nature_cnn = [
+        ("conv", 4, 32, (8, 8), (4, 4), (0, 0)),
+        ("ReLU",),
+        ("conv", 32, 64, (4, 4), (2, 2), (0, 0)),
+        ("ReLU",),
+        ("conv", 64, 64, (3, 3), (1, 1), (0, 0)),
+        ("ReLU",),
+        ("Flatten",),
+        ("linear", 64 * 7 * 7, 512, True),
+        ("ReLU",),
+    ]
+    policy = model.policy
+    assert layer_structure(policy.feature_net) == layer_structure(policy.feature_net_target) == nature_cnn
+    # only these layers train
+    trained = {id(p) for group in policy.optimizer.param_groups for p in group["params"]}
+    assert trained == {id(p) for p in policy.feature_net.parameters()}
+    assert sum(p.numel() for p in policy.feature_net.parameters()) == (
+        (4 * 8 * 8 + 1) * 32 + (32 * 4 * 4 + 1) * 64 + (64 * 3 * 3 + 1) * 64 + (3136 + 1) * 512
+    )
+    # phi(x) is those layers applied in turn to the scaled image, nothing else
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(2)])).permute(0, 3, 1, 2)
+    with th.no_grad():
+        phi = policy.feature_net(obs)
+        layers = [m for m in policy.feature_net.modules() if not list(m.children())]
+        expected = obs.float() / 255.0
+        for layer in layers:
+            expected = layer(expected)
+        q_values = policy.q_net(obs)
+    assert phi.shape == (2, 512) and th.equal(phi, expected)
+    # the BLR: one weight vector of d = 512 per action, Q(x, a) = w_a^T phi(x)
+    head, n_actions = policy.blr_head, int(env.action_space.n)
+    assert policy.feature_net.phi_dim == head.features_dim == 512
+    assert head.posterior_mean.shape == (n_actions, 512) and head.thompson_weights.shape == (1, n_actions, 512)
+    assert head.precision_cholesky.shape == (n_actions, 512, 512)
+    mean = head.posterior_mean.double()
+    exact = phi.double() @ mean.T
+    bound = gamma(512, U32) * phi.double().abs() @ mean.abs().T
+    assert ((q_values.double() - exact).abs() <= bound).all()
 
 
 def test_multi_input_dict_env():
@@ -398,7 +516,6 @@ def test_policy_save_load(tmp_path):
         (dict(batch_size=0), "batch_size"),
         (dict(target_update_interval=0), "target_update_interval"),
         (dict(loss_weights="max"), "loss_weights"),
-        (dict(posterior_target_weights="max"), "posterior_target_weights"),
         (dict(loss="l1"), "loss"),
         (dict(policy_kwargs=dict(net_arch=[16, 0])), "feature size"),
     ],
@@ -453,9 +570,8 @@ def test_replay_buffer_options(kwargs):
 
 def test_posterior_update_runs_after_the_target_update_of_its_step(tmp_path):
     # T_bayes = T_target: Algorithm 1 updates the target torso first, so the posterior sees phi_target == phi
-    model = small_model(
-        seed=0, target_update_interval=100, posterior_update_interval=100, learning_starts=0, posterior_warmup=False
-    )
+    # (learning_starts = T_bayes: no warm-up refreshes before the first T_bayes)
+    model = small_model(seed=0, target_update_interval=100, posterior_update_interval=100, learning_starts=100)
     seen = []
     is_online = model._target_is_online
     model._target_is_online = lambda: seen.append(is_online()) or seen[-1]  # type: ignore[method-assign]
@@ -511,21 +627,21 @@ def test_identity_env_is_solved():
     assert mean_reward >= 90  # of 100
 
 
-@pytest.mark.parametrize("double_q", [True, False])
-def test_regression_targets(double_q):
-    model = small_model(seed=0, double_q=double_q)
+def test_regression_targets():
+    """Eq. 9: a_hat from the online torso and the Thompson draw, its value from the target torso and W_target."""
+    model = small_model(seed=0)
     model.learn(200)
     head = model.policy.blr_head
     with th.no_grad():
         for parameter in model.feature_net_target.parameters():  # make the target torso differ
             parameter.add_(0.1 * th.randn_like(parameter))
+        head.thompson_weights[0] = head.posterior_mean.flip(0)  # a draw whose greedy actions differ from W_target's
         batch = model.replay_buffer.sample(64)
         target_q = model.feature_net_target(batch.next_observations) @ head.posterior_mean.T
-        if double_q:  # Eq. 9: a_hat from the online torso and the Thompson draw, value from the target
-            a_hat = (model.feature_net(batch.next_observations) @ head.thompson_weights[0].T).argmax(dim=1)
-            next_q = target_q.gather(1, a_hat[:, None])
-        else:
-            next_q = target_q.max(dim=1, keepdim=True).values
+        a_hat = (model.feature_net(batch.next_observations) @ head.thompson_weights[0].T).argmax(dim=1)
+        next_q = target_q.gather(1, a_hat[:, None])
+        # the double-DQN action differs from the target's own greedy one somewhere, or the check could not tell them
+        assert not th.equal(next_q, target_q.max(dim=1, keepdim=True).values)
         expected = batch.rewards + (1 - batch.dones) * model.gamma * next_q
         actual = model._regression_targets(batch.next_observations, batch.rewards, batch.dones, model.gamma)
     assert th.allclose(actual, expected)

@@ -581,10 +581,41 @@ def test_vec_env_one_draw_per_env():
     assert np.stack(ends).any(axis=0).all() and model.n_thompson_resamples == int(np.stack(ends).sum())
 
 
-def test_cnn_and_dict_observations():
-    image_env = FakeImageEnv(screen_height=40, screen_width=40, n_channels=1, discrete=True)
-    SU("CnnPolicy", image_env, **{**SMALL, "policy_kwargs": dict(features_extractor_kwargs=dict(features_dim=32))}).learn(30)
-    SU("MultiInputPolicy", SimpleMultiObsEnv(random_start=False), **{**SMALL, "policy_kwargs": {}}).learn(30)
+@pytest.mark.parametrize(
+    "policy,make_env,policy_kwargs",
+    [
+        (
+            "CnnPolicy",
+            lambda: FakeImageEnv(screen_height=40, screen_width=40, n_channels=1, discrete=True),
+            dict(features_extractor_kwargs=dict(features_dim=32)),
+        ),
+        ("MultiInputPolicy", lambda: SimpleMultiObsEnv(random_start=False), {}),
+    ],
+)
+def test_cnn_and_dict_observations(policy, make_env, policy_kwargs):
+    """
+    SU on images (CnnPolicy) and on dict observations (MultiInputPolicy): one gradient step per 4 env steps, which
+    moves the features extractor and the psi head; predict gives one action of the action space per observation.
+    """
+    env = make_env()
+    model = SU(policy, env, seed=0, **{**SMALL, "policy_kwargs": policy_kwargs})
+    initial = {name: parameter.detach().clone() for name, parameter in model.su_net.named_parameters()}
+    model.learn(32)
+    assert model.num_timesteps == 32 and model._n_updates == 32 // SMALL["train_freq"]
+    moved = {
+        name.split(".")[0] for name, parameter in model.su_net.named_parameters() if not th.equal(parameter, initial[name])
+    }
+    assert {"features_extractor", "psi_net"} <= moved
+    observations = [env.observation_space.sample() for _ in range(3)]
+    if isinstance(env.observation_space, gym.spaces.Dict):
+        batch = {key: np.stack([obs[key] for obs in observations]) for key in env.observation_space.spaces}
+    else:
+        batch = np.stack(observations)
+    for deterministic in (True, False):
+        actions, _ = model.predict(batch, deterministic=deterministic)
+        assert actions.shape == (3,) and all(env.action_space.contains(int(action)) for action in actions)
+        action, _ = model.predict(observations[0], deterministic=deterministic)
+        assert action.shape == () and env.action_space.contains(int(action))
 
 
 @pytest.mark.parametrize(
@@ -617,8 +648,33 @@ def test_bad_input(kwargs, match):
 
 
 def test_episode_train_freq_with_several_envs():
-    # trains after each episode that any env finishes: tests/test_su_defaults.py
-    SU("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2), train_freq=(1, "episode")).learn(50)
+    """
+    ``train_freq=(2, "episode")`` with two envs: a rollout (then its gradient steps) lasts until two episodes have
+    ended, counted over both envs, two ending at the same step included (``(1, "episode")``: tests/test_su_defaults.py).
+    """
+    # episodes of 3 and 5 steps: they end at steps 3, 5 | 6, 9 | 10, 12 | 15 (both) | 18, 20
+    env = DummyVecEnv([lambda: IdentityEnv(2, ep_length=3), lambda: IdentityEnv(2, ep_length=5)])
+    model = small_model(env, train_freq=(2, "episode"), gradient_steps=3, target_update_interval=2, seed=0)
+    rollout_ends, train_calls = [], []
+
+    class Record(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            rollout_ends.append(self.n_calls)
+
+    train = model.train
+
+    def recording_train(gradient_steps: int, batch_size: int = 100) -> None:
+        train_calls.append((model.num_timesteps, gradient_steps))
+        train(gradient_steps=gradient_steps, batch_size=batch_size)
+
+    model.train = recording_train
+    model.learn(40, callback=Record())
+    assert rollout_ends == [5, 9, 12, 15, 20]
+    assert train_calls == [(2 * step, 3) for step in rollout_ends]
+    assert model._n_updates == 3 * len(rollout_ends)
 
 
 def test_non_discrete_action_space_is_refused():

@@ -3,6 +3,7 @@
 import copy
 import inspect
 
+import numpy as np
 import pytest
 import torch as th
 import yaml
@@ -15,6 +16,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from sb3_bdqn import SU
 from sb3_bdqn.envs import DeepSea
 from sb3_bdqn.su import SU_DEEP_SEA_KWARGS
+from sb3_bdqn.su import su as su_module
 from sb3_bdqn.su.policies import SUPolicy
 from sb3_bdqn.zoo import hyperparams_file
 
@@ -42,13 +44,7 @@ DEEP_SEA_RESULTS_SETTINGS = dict(
     n_policy_samples=20,
     policy_noise_scale=0.01,
     posterior_decay=0.0,
-    decay_prior=False,
-    observe_warmup=True,
-    bootstrap_weights="target",
-    thompson_mean="weights",
     policy_draws="independent",
-    refit_posterior=False,
-    q_bootstrap="expected_sarsa",
     reward_loss="mse",
     detach_reward_features=True,
     max_grad_norm=None,
@@ -141,11 +137,61 @@ def test_defaults_are_general():
 
 
 @pytest.mark.parametrize("n_envs", [1, 4])
-def test_defaults_run_on_vec_envs_with_time_limits(n_envs):
-    model = SU("MlpPolicy", make_vec_env("CartPole-v1", n_envs=n_envs, seed=0), seed=0)
-    model.learn(400)
+def test_defaults_run_on_vec_envs_with_time_limits(n_envs, monkeypatch):
+    """
+    Default SU on CartPole cut at 20 steps: the cuts are stored as time-outs with the last observation as s', and
+    the training targets bootstrap there (done 0 in the expected-SARSA targets, unlike the pole's falls, done 1).
+    """
+    limit = 20
+    env = make_vec_env("CartPole-v1", n_envs=n_envs, seed=0, env_kwargs=dict(max_episode_steps=limit))
+    model = SU("MlpPolicy", env, seed=0)
+    cuts = []  # (buffer row, env, last observation) of every episode the time limit ended
+
+    class RecordCuts(BaseCallback):
+        def _on_step(self) -> bool:
+            for index, info in enumerate(self.locals["infos"]):
+                if info.get("TimeLimit.truncated", False):
+                    cuts.append((self.model.replay_buffer.pos, index, info["terminal_observation"].copy()))
+            return True
+
+    batches, target_dones = [], []  # (s, s') of every batch the losses were computed on; the dones of its targets
+    losses, targets = model.losses, su_module.expected_sarsa_targets
+
+    def recording_losses(data):
+        batches.append((data.observations.numpy(), data.next_observations.numpy()))
+        return losses(data)
+
+    def recording_targets(*args, **kwargs):
+        target_dones.append(inspect.signature(targets).bind(*args, **kwargs).arguments["dones"].numpy().reshape(-1))
+        return targets(*args, **kwargs)
+
+    model.losses = recording_losses
+    monkeypatch.setattr(su_module, "expected_sarsa_targets", recording_targets)
+    model.learn(400, callback=RecordCuts())
     assert model.num_timesteps >= 400 and model._n_updates > 0
     assert model.policy.posterior.thompson_noise.shape == (n_envs, 64)
+    buffer = model.replay_buffer
+    rows = slice(0, buffer.pos)
+    assert len(cuts) > 0 and buffer.timeouts[rows].sum() == len(cuts)
+    for row, index, last_observation in cuts:
+        assert buffer.timeouts[row, index] == 1 and buffer.dones[row, index] == 1
+        assert np.array_equal(buffer.next_observations[row, index], last_observation)
+    falls = (buffer.dones[rows] == 1) & (buffer.timeouts[rows] == 0)
+    assert falls.sum() > 0
+    # each trained transition found in the buffer (CartPole's float observations identify it): the done of its targets
+    kinds = {(True, False): "fall", (True, True): "cut", (False, False): "step"}
+    stored = {
+        (buffer.observations[row, index].tobytes(), buffer.next_observations[row, index].tobytes()): kinds[
+            bool(buffer.dones[row, index]), bool(buffer.timeouts[row, index])
+        ]
+        for row in range(buffer.pos)
+        for index in range(n_envs)
+    }
+    dones_seen: dict[str, set[float]] = {"fall": set(), "cut": set(), "step": set()}
+    for (observations, next_observations), dones in zip(batches, target_dones, strict=True):
+        for obs, next_obs, done in zip(observations, next_observations, dones, strict=True):
+            dones_seen[stored[obs.tobytes(), next_obs.tobytes()]].add(float(done))
+    assert dones_seen == {"fall": {1.0}, "cut": {0.0}, "step": {0.0}}
 
 
 def test_episode_train_freq_with_several_envs():

@@ -1,5 +1,5 @@
-"""SU (and BDQN) options and guarantees that follow the authors' code: n-step refusal, bootstrap weights, max target,
-prior decay, warm-up observations, fresh draws at env resets, no per-step host syncs, RLSVI targets from one draw."""
+"""SU (and BDQN) guarantees that follow the authors' code: n-step refusal, the target network's w in the Q target,
+posterior decay, warm-up observations, fresh draws at env resets, few host syncs, non-finite statistics refused."""
 
 import contextlib
 from collections.abc import Iterator
@@ -38,21 +38,16 @@ def test_n_step_replay_is_refused():
     assert small_model(n_steps=1).n_steps == 1
 
 
-def q_loss_by_hand(model: SU, data, weights: th.Tensor, greedy_max: bool) -> th.Tensor:
-    """SU's Q loss with pi_hat greedy on ``psi_tgt^T weights`` (policy_noise_scale 0: ties split evenly) or a max."""
+def q_loss_by_hand(model: SU, data, weights: th.Tensor) -> th.Tensor:
+    """SU's Q loss with pi_hat greedy on ``psi_tgt^T weights`` (policy_noise_scale 0: ties split evenly)."""
     with th.no_grad():
         rows = th.arange(data.actions.shape[0])
         psi = model.su_net.successor_features(data.observations)[rows, data.actions.long().reshape(-1)]
         next_psi = model.su_net_target.successor_features(data.next_observations)
         next_q = next_psi @ weights
-        if greedy_max:
-            bootstrap = next_q.amax(dim=1, keepdim=True)
-        else:
-            maxima = (
-                next_q >= next_q.amax(dim=1, keepdim=True) - 1e-6 * (1 + next_q.amax(dim=1, keepdim=True).abs())
-            ).double()
-            probabilities = (maxima / maxima.sum(dim=1, keepdim=True)).float()
-            bootstrap = ((probabilities.unsqueeze(-1) * next_psi).sum(dim=1) @ weights).unsqueeze(-1)
+        maxima = (next_q >= next_q.amax(dim=1, keepdim=True) - 1e-6 * (1 + next_q.amax(dim=1, keepdim=True).abs())).double()
+        probabilities = (maxima / maxima.sum(dim=1, keepdim=True)).float()
+        bootstrap = ((probabilities.unsqueeze(-1) * next_psi).sum(dim=1) @ weights).unsqueeze(-1)
         target = data.rewards + model.gamma * (1 - data.dones) * bootstrap
         return F.smooth_l1_loss((psi @ model.su_net.reward_weights).unsqueeze(-1), target)
 
@@ -68,65 +63,35 @@ def perturbed_model(**kwargs) -> tuple[SU, object]:
     return model, model.replay_buffer.sample(64)
 
 
-@pytest.mark.parametrize("bootstrap_weights", ["target", "online"])
-def test_bootstrap_weights(bootstrap_weights):
-    """The w of the Q target and of pi_hat's means: the target network's (default) or the online one (Atari code)."""
-    model, data = perturbed_model(bootstrap_weights=bootstrap_weights)
+def test_q_target_uses_the_target_networks_weights():
+    """The w of the Q target and of pi_hat's means is the target network's (the Atari code's is the online one)."""
+    model, data = perturbed_model()
     online, target = model.su_net.reward_weights.detach(), model.su_net_target.reward_weights.detach()
-    chosen, other = (online, target) if bootstrap_weights == "online" else (target, online)
     with th.no_grad():
         q_loss = model.losses(data)[2]
-    assert th.allclose(q_loss, q_loss_by_hand(model, data, chosen, greedy_max=False), rtol=1e-5)
-    assert not th.allclose(q_loss, q_loss_by_hand(model, data, other, greedy_max=False), rtol=1e-3)
+    assert th.allclose(q_loss, q_loss_by_hand(model, data, target), rtol=1e-5)
+    assert not th.allclose(q_loss, q_loss_by_hand(model, data, online), rtol=1e-3)
 
 
-def test_max_q_bootstrap():
-    """q_bootstrap='max': the tabular code's Q target r + gamma (1 - d) max_a' psi(s', a')^T w."""
-    model, data = perturbed_model(q_bootstrap="max", bootstrap_weights="online")
-    online = model.su_net.reward_weights.detach()
-    with th.no_grad():
-        q_loss = model.losses(data)[2]
-    assert th.allclose(q_loss, q_loss_by_hand(model, data, online, greedy_max=True), rtol=1e-5)
-    default, default_data = perturbed_model(bootstrap_weights="online")
-    with th.no_grad():
-        assert th.allclose(default.losses(default_data)[2], q_loss_by_hand(default, default_data, online, greedy_max=False))
-
-
-@pytest.mark.parametrize("bad", [dict(bootstrap_weights="mean"), dict(q_bootstrap="greedy"), dict(decay_prior=1)])
-def test_bad_review_options(bad):
-    with pytest.raises(ValueError, match=next(iter(bad))):
-        small_model(**bad)
-    with pytest.raises(ValueError, match="observe_warmup"):
-        small_model(observe_warmup="no")
-
-
-@pytest.mark.parametrize("decay_prior", [False, True])
-def test_prior_decay(decay_prior):
-    """
-    posterior_decay with decay_prior: the precision ``(1 - delta)^n I / s_p^2 + sum (1 - delta)^age phi phi^T / s_n^2``,
-    the prior decaying too (the Atari code's P = I + ... decays as a whole); without, the prior stays ``I / s_p^2``.
-    """
+def test_posterior_decay_keeps_the_prior():
+    """posterior_decay: the precision ``I / s_p^2 + sum (1 - delta)^age phi phi^T / s_n^2``, the prior undecayed."""
     decay = 0.01
-    model = small_model(
-        IdentityEnv(4, ep_length=7), posterior_decay=decay, decay_prior=decay_prior, learning_starts=10**6, seed=0
-    )
+    model = small_model(IdentityEnv(4, ep_length=7), posterior_decay=decay, learning_starts=10**6, seed=0)
     model.learn(60)
     posterior = model.policy.posterior
-    posterior.refresh(*model.posterior_variances())
+    posterior.refresh(model.prior_variance, model.noise_variance)
     chol = posterior.precision_cholesky[0]
     precision = chol @ chol.T
-    data_term = posterior.gram[0] / model.noise_variance
-    prior_weight = (1 - decay) ** 60 if decay_prior else 1.0
-    expected = data_term + prior_weight * th.eye(8, dtype=th.float64) / model.prior_variance
+    expected = posterior.gram[0] / model.noise_variance + th.eye(8, dtype=th.float64) / model.prior_variance
     th.testing.assert_close(precision, expected, rtol=1e-9, atol=1e-12)
+    assert float(posterior.counts) == 60  # the counts stay raw
 
 
-@pytest.mark.parametrize("observe_warmup", [True, False])
-def test_warmup_observations(observe_warmup):
-    """observe_warmup=False leaves the phi of the uniformly random warm-up out of Sigma (the Atari code)."""
-    model = small_model(IdentityEnv(4, ep_length=7), learning_starts=50, observe_warmup=observe_warmup, seed=0)
+def test_warmup_observations():
+    """The phi of the uniformly random warm-up enter Sigma too (the Atari code leaves them out)."""
+    model = small_model(IdentityEnv(4, ep_length=7), learning_starts=50, seed=0)
     model.learn(80)
-    assert int(model.policy.posterior.counts) == (80 if observe_warmup else 30)
+    assert int(model.policy.posterior.counts) == 80
 
 
 class RecordNoiseAtStart(BaseCallback):
@@ -188,23 +153,31 @@ def counted_syncs(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, int]]:
 
 def test_su_acting_and_training_make_no_per_step_syncs(monkeypatch):
     """
-    Per environment step only the actions come back to the host (one ``cpu()``); finiteness of the BLR statistics is
-    checked when Sigma is refreshed (per episode here), the losses are read once per ``train`` call and the logs once
-    per dump: over 400 steps of 100-step episodes with 8 training rounds, a few dozen syncs, not one per step.
+    Per environment step the actions come back to the host (one ``cpu()``) and the finiteness of the step's phi and
+    reward, checked before they enter the BLR statistics (one ``bool``, after the actions' sync); the losses are read
+    once per ``train`` call and the logs once per dump: over 400 steps of 100-step episodes with 8 training rounds, a
+    few dozen other syncs.
     """
     model = small_model(IdentityEnv(4, ep_length=100), learning_starts=0, train_freq=50, gradient_steps=3, seed=0)
     with counted_syncs(monkeypatch) as counts:
         model.learn(400, log_interval=1)
     assert 400 <= counts["cpu"] <= 400 + 10, counts  # one per step: the actions
-    assert counts["item"] + counts["tolist"] + counts["__bool__"] <= 40, counts
+    assert 400 <= counts["__bool__"] <= 400 + 20, counts  # one per step: the finiteness check
+    assert counts["item"] + counts["tolist"] <= 40, counts
 
 
-def test_su_refresh_refuses_non_finite_statistics():
-    """Non-finite rewards are no longer checked per step: they are caught when Sigma is refreshed."""
+def test_su_refuses_non_finite_statistics():
+    """A non-finite reward (or phi) is refused before it enters the statistics; non-finite statistics at a refresh."""
     model = small_model(IdentityEnv(4, ep_length=100), learning_starts=0, seed=0)
     model.learn(10)
-    model.observe_rewards(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.array([np.nan]))
-    with pytest.raises(blr.NonFiniteStatisticsError, match="posterior"):
+    posterior = model.policy.posterior
+    before = {name: tensor.clone() for name, tensor in posterior.state_dict().items()}
+    with pytest.raises(blr.NonFiniteStatisticsError, match="at step 12: the reward features"):
+        model.observe_rewards(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.array([np.nan]))
+    for name, tensor in posterior.state_dict().items():
+        assert th.equal(tensor, before[name]), name
+    posterior.gram[0, 0, 0] = float("inf")
+    with pytest.raises(blr.NonFiniteStatisticsError, match="not finite"):
         model.resample_weights()
 
 
@@ -230,58 +203,11 @@ def test_bdqn_acting_makes_no_per_step_syncs(monkeypatch):
         train_freq=4,
         gradient_steps=0,
         batch_size=16,
-        posterior_warmup=False,
         policy_kwargs=dict(net_arch=[16]),
         seed=0,
     )
+    model.update_posterior = lambda: None  # type: ignore[method-assign]
     with counted_syncs(monkeypatch) as counts:
         model.learn(400, log_interval=1)
     assert 400 <= counts["cpu"] <= 400 + 10, counts  # one per step: the actions
     assert counts["item"] + counts["tolist"] + counts["__bool__"] <= 10, counts
-
-
-def test_bdqn_sampled_posterior_targets_take_a_hat_from_the_same_draw(monkeypatch):
-    """
-    posterior_target_weights='sample' (RLSVI): the refresh's targets are
-    ``r + gamma (1 - d) [W~^T phi_tgt(x')]_a_hat`` with ``a_hat = argmax_a [W~^T phi(x')]_a``: one draw W~ for both.
-    """
-    model = BDQN(
-        "MlpPolicy",
-        "CartPole-v1",
-        learning_starts=50,
-        batch_size=16,
-        target_update_interval=10**6,
-        posterior_batch_size=64,
-        posterior_target_weights="sample",
-        policy_kwargs=dict(net_arch=[16]),
-        seed=0,
-    )
-    model.learn(300)
-    head = model.policy.blr_head
-    draw = th.randn(1, head.n_actions, head.features_dim, dtype=th.float64)
-    monkeypatch.setattr(blr, "sample_weights", lambda *args, **kwargs: draw)
-    # env 0's acting draw is the opposite: a_hat taken from it would be the other action
-    head.thompson_weights[0] = -draw[0].to(head.thompson_weights.dtype)
-    batches, targets = [], []
-    sample = model.replay_buffer.sample
-
-    def recording_sample(*args, **kwargs):
-        batches.append(sample(*args, **kwargs))
-        return batches[-1]
-
-    update = blr.BLRStatistics.update
-
-    def recording_update(stats, features, actions, values, **kwargs):
-        targets.append(values.clone())
-        return update(stats, features, actions, values, **kwargs)
-
-    monkeypatch.setattr(model.replay_buffer, "sample", recording_sample)
-    monkeypatch.setattr(blr.BLRStatistics, "update", recording_update)
-    model.update_posterior()
-    weights = draw[0].float()
-    with th.no_grad():
-        for data, got in zip(batches, targets, strict=True):
-            a_hat = (model.feature_net(data.next_observations) @ weights.T).argmax(dim=1, keepdim=True)
-            value = th.gather(model.feature_net_target(data.next_observations) @ weights.T, 1, a_hat)
-            expected = data.rewards + model.gamma * (1 - data.dones) * value
-            th.testing.assert_close(got, expected)

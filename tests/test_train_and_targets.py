@@ -11,7 +11,6 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from torch.nn import functional as F
 
 from sb3_bdqn import BDQN
-from sb3_bdqn.common import blr
 
 SMALL = dict(
     learning_starts=50,
@@ -150,19 +149,22 @@ def test_refresh_streams_in_bounded_chunks(monkeypatch):
         "MlpPolicy",
         "CartPole-v1",
         seed=0,
-        **{**SMALL, "posterior_batch_size": 5_000, "buffer_size": 6_000, "learning_starts": 10**6, "posterior_warmup": False},
+        **{**SMALL, "posterior_batch_size": 5_000, "buffer_size": 6_000, "learning_starts": 10**6},
     )
     model.learn(5_500)  # random warm-up actions only: fills the replay
     model.posterior_chunk_size = 512
     rows = record_batch_rows(model.feature_net, monkeypatch)
     model.update_posterior()
-    assert max(rows) == 512 and sum(rows) == 2 * 5_000  # phi(x) and phi(x') of every sample (double_q)
+    assert max(rows) == 512 and sum(rows) == 2 * 5_000  # phi(x) and phi(x') of every sample (Eq. 9's a_hat)
 
 
 def test_warmup_schedule():
     model = BDQN("MlpPolicy", "CartPole-v1")  # defaults: learning_starts 100, T_bayes 100k
     assert model.posterior_warmup_steps() == [100 * 2**k for k in range(10)]  # 100 ... 51200
-    assert BDQN("MlpPolicy", "CartPole-v1", posterior_warmup=False).posterior_warmup_steps() == []
+    # learning starts at T_bayes or later: no warm-up refresh
+    assert (
+        BDQN("MlpPolicy", "CartPole-v1", learning_starts=1_000, posterior_update_interval=1_000).posterior_warmup_steps() == []
+    )
     # learning_starts below the batch size: the first refresh waits for a batch
     assert BDQN("MlpPolicy", "CartPole-v1", learning_starts=0, posterior_update_interval=100).posterior_warmup_steps() == [
         32,
@@ -181,39 +183,6 @@ def test_default_bdqn_learns_what_default_dqn_learns():
             assert model.n_posterior_updates == 5  # at 100, 200, 400, 800, 1600
     assert scores["dqn"] >= 70  # of 100: DQN with its defaults learns the task in 2000 steps
     assert scores["bdqn"] >= scores["dqn"]
-
-
-def test_rlsvi_style_targets_use_one_draw_of_the_previous_posterior(monkeypatch):
-    model = trained_model(prior_variance=0.5, noise_variance=0.3, posterior_batch_size=64, posterior_target_weights="sample")
-    batch = fixed_batch(model, 64)
-    use_batch(model, batch, monkeypatch)
-    head = model.policy.blr_head
-    draws: list[th.Tensor] = []
-    sample_weights = blr.sample_weights
-
-    def recording_sample_weights(*args, **kwargs) -> th.Tensor:
-        draws.append(sample_weights(*args, **kwargs))
-        return draws[-1]
-
-    monkeypatch.setattr(blr, "sample_weights", recording_sample_weights)
-    previous_mean = head.posterior_mean.clone()
-    with th.no_grad():
-        features = model.feature_net(batch.observations).double().numpy()
-        next_online_features = model.feature_net(batch.next_observations)
-        next_target_features = model.feature_net_target(batch.next_observations)
-    model.update_posterior()
-    target_draw = draws[0][0].float()  # the first draw is the targets' (then come the Thompson redraws)
-    assert not th.allclose(target_draw, previous_mean)
-    with th.no_grad():
-        # RLSVI: a_hat from the same draw as the value
-        a_hat = (next_online_features @ target_draw.T).argmax(dim=1, keepdim=True)
-        next_q = (next_target_features @ target_draw.T).gather(1, a_hat)
-    targets = (batch.rewards + (1 - batch.dones) * model.gamma * next_q).double().numpy().ravel()
-    actions = batch.actions.numpy().ravel()
-    for action in range(2):
-        phi, y = features[actions == action], targets[actions == action]
-        mean = np.linalg.solve(phi.T @ phi / 0.3 + np.eye(16) / 0.5, phi.T @ y / 0.3)
-        np.testing.assert_allclose(head.posterior_mean[action].numpy(), mean, rtol=1e-4, atol=1e-6)
 
 
 @pytest.mark.parametrize(("joint_pass", "expected_rows"), [(None, [32, 32]), (False, [32, 32]), (True, [64])])

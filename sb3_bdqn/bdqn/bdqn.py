@@ -8,7 +8,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -19,9 +19,11 @@ from torch.nn import functional as F
 
 from sb3_bdqn.bdqn.policies import BDQNPolicy, BLRQNetwork, CnnPolicy, FeatureNetwork, MlpPolicy, MultiInputPolicy
 from sb3_bdqn.common import blr
-from sb3_bdqn.common.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback
+from sb3_bdqn.common.callbacks import PosteriorUpdateCallback, ThompsonSamplingCallback, install_callbacks
 from sb3_bdqn.common.diagnostics import DisagreementCounter
 from sb3_bdqn.common.numerics import flushed_denormals
+from sb3_bdqn.common.save_util import CheckedLoadMixin
+from sb3_bdqn.common.validation import check_float, check_int, check_off_policy_arguments
 
 SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
 
@@ -29,7 +31,7 @@ SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
 PAPER_RMSPROP_KWARGS: dict[str, Any] = dict(alpha=0.95, momentum=0.95, eps=0.01, centered=True)
 
 
-class BDQN(OffPolicyAlgorithm):
+class BDQN(CheckedLoadMixin, OffPolicyAlgorithm):
     """
     Bayesian Deep Q-Network (BDQN): a DQN torso with a Bayesian linear regression last layer,
     exploring by Thompson sampling instead of epsilon-greedy.
@@ -62,12 +64,12 @@ class BDQN(OffPolicyAlgorithm):
     :param sample_interval: redraw the Thompson weights ``W`` every ``sample_interval`` environment steps
         (T_sample = 1k in the paper).
     :param posterior_update_interval: recompute the BLR posterior every ``posterior_update_interval``
-        environment steps (T_bayes = 10 * T_target = 100k in the paper).
+        environment steps (T_bayes = 10 * T_target = 100k in the paper). Before the first T_bayes the posterior is
+        also refreshed once learning starts (at ``max(learning_starts, batch_size)`` steps) and then at doubling step
+        counts (not in the paper: without these warm-up refreshes a run shorter than T_bayes would act on the prior
+        throughout).
     :param posterior_batch_size: number of replay transitions drawn uniformly for each posterior update
         (B = 100k in the paper; ``min(B, replay size)`` when the buffer holds fewer).
-    :param posterior_warmup: also refresh the posterior once learning starts (at ``max(learning_starts, batch_size)``
-        steps) and then at doubling step counts until they reach ``posterior_update_interval`` (not in the paper:
-        without it a run shorter than T_bayes acts on the prior throughout). False = the paper's schedule only.
     :param prior_variance: prior variance s^2 of every BLR weight (0.001 in the paper)
     :param noise_variance: noise variance s_eps^2 of the regression targets (1 in the paper), or ``"auto"`` to
         estimate it at every posterior refresh from the residuals of the fit (:func:`sb3_bdqn.common.blr.residual_variance`,
@@ -78,18 +80,8 @@ class BDQN(OffPolicyAlgorithm):
         the authors' code uses 0.001). 0 acts greedily on the posterior mean.
     :param loss_weights: weights of the torso's prediction ``[W^T phi(x)]_a`` in the loss: ``"sample"``, the
         Thompson draw (paper, Algorithm 1 line 14), or ``"mean"``, the posterior mean (authors' code).
-    :param posterior_target_weights: ``W_target`` in the posterior refresh's regression targets: ``"mean"``, the
-        previous posterior mean (paper, Algorithm 1), or ``"sample"``, one draw from the previous posterior shared
-        by all targets of the refresh, with ``covariance_scale`` (RLSVI-style, not in the paper), which then also
-        picks the double-DQN action ``a_hat`` (one sampled Q-function for both, as RLSVI): the sampled error carries
-        over into the new posterior, so uncertainty propagates along the chain of bootstrapped targets instead of
-        staying local to each (state, action). The torso loss keeps the mean.
     :param loss: ``"mse"``, the squared error of Algorithm 1 line 14 (paper and authors' code), or ``"huber"``,
         the smooth L1 loss of SB3's DQN.
-    :param double_q: regression targets (torso loss and posterior) with the double-DQN action
-        ``a_hat = argmax_a [W^T phi(x')]_a`` of Eq. 9 (paper), or, if False, with the plain max over
-        ``W_target^T phi_target(x')`` (authors' code for the posterior targets), which saves one forward pass
-        of the torso per gradient step.
     :param resample_on_episode_end: also redraw an environment's Thompson weights when its episode ends
         (not in the paper; one draw per episode is the classic form of posterior sampling).
     :param max_grad_norm: The maximum value for the gradient clipping (if None, no clipping)
@@ -110,6 +102,12 @@ class BDQN(OffPolicyAlgorithm):
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
+    }
+    # Options of earlier versions (what they now always do), which files saved by them hold
+    retired_settings: ClassVar[dict[str, Any]] = {
+        "posterior_warmup": True,
+        "posterior_target_weights": "mean",
+        "double_q": True,
     }
     # Samples per batched pass of a posterior update (None: as many as hold ~2M observation values, 64 to 4096):
     # bounds its memory, not its result.
@@ -147,14 +145,11 @@ class BDQN(OffPolicyAlgorithm):
         sample_interval: int = 1_000,
         posterior_update_interval: int = 100_000,
         posterior_batch_size: int = 100_000,
-        posterior_warmup: bool = True,
         prior_variance: float = 0.001,
         noise_variance: float | str = 1.0,
         covariance_scale: float = 1.0,
         loss_weights: Literal["sample", "mean"] = "sample",
-        posterior_target_weights: Literal["mean", "sample"] = "mean",
         loss: Literal["mse", "huber"] = "mse",
-        double_q: bool = True,
         resample_on_episode_end: bool = False,
         max_grad_norm: float | None = 10,
         stats_window_size: int = 100,
@@ -165,26 +160,33 @@ class BDQN(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
+        check_off_policy_arguments(
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            n_steps,
+            target_update_interval,
+            max_grad_norm,
+            stats_window_size,
+            verbose,
+            seed,
+        )
         for name, value in (
-            ("batch_size", batch_size),
-            ("target_update_interval", target_update_interval),
             ("sample_interval", sample_interval),
             ("posterior_update_interval", posterior_update_interval),
             ("posterior_batch_size", posterior_batch_size),
         ):
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if not (math.isfinite(prior_variance) and prior_variance > 0):
-            raise ValueError(f"prior_variance must be a finite positive float, got {prior_variance!r}")
+            check_int(name, value)
+        check_float("prior_variance", prior_variance, low=0.0, low_open=True)
         learns_noise_variance, initial_noise_variance = parse_noise_variance(noise_variance)
-        if not (math.isfinite(covariance_scale) and covariance_scale >= 0):
-            raise ValueError(f"covariance_scale must be a finite float >= 0, got {covariance_scale!r}")
+        check_float("covariance_scale", covariance_scale, low=0.0)
         if loss_weights not in ("sample", "mean"):
             raise ValueError(f"loss_weights must be 'sample' (paper) or 'mean' (authors' code), got {loss_weights!r}")
-        if posterior_target_weights not in ("mean", "sample"):
-            raise ValueError(
-                f"posterior_target_weights must be 'mean' (paper) or 'sample' (RLSVI-style), got {posterior_target_weights!r}"
-            )
         if loss not in ("mse", "huber"):
             raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
         # Never mutate the caller's dict (it may be reused, e.g. for a DQN baseline).
@@ -225,7 +227,6 @@ class BDQN(OffPolicyAlgorithm):
         self.sample_interval = sample_interval
         self.posterior_update_interval = posterior_update_interval
         self.posterior_batch_size = posterior_batch_size
-        self.posterior_warmup = posterior_warmup
         self.prior_variance = prior_variance
         self.noise_variance = noise_variance
         self.learns_noise_variance = learns_noise_variance
@@ -233,9 +234,7 @@ class BDQN(OffPolicyAlgorithm):
         self.noise_variance_estimate = initial_noise_variance
         self.covariance_scale = covariance_scale
         self.loss_weights = loss_weights
-        self.posterior_target_weights = posterior_target_weights
         self.loss = loss
-        self.double_q = double_q
         self.resample_on_episode_end = resample_on_episode_end
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs:
@@ -348,15 +347,13 @@ class BDQN(OffPolicyAlgorithm):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/loss", th.stack(losses).mean().item())
 
-    def _online_features(self, observations: PyTorchObs, next_observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor | None]:
+    def _online_features(self, observations: PyTorchObs, next_observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
         ``phi(x)`` (with gradient) and, for Eq. 9's ``a_hat``, ``phi(x')`` (without), from the online torso.
 
         ``double_q_joint_pass``: one pass over x and x' stacked (one call per layer, half the launches), or
         a gradient pass over x and a no-grad pass over x' (the backward then skips the x' rows).
         """
-        if not self.double_q:
-            return self.feature_net(observations), None
         joint = self.device.type != "cpu" if self.double_q_joint_pass is None else self.double_q_joint_pass
         if joint:
             features, next_features = self.feature_net(_concat_observations(observations, next_observations)).chunk(2)
@@ -373,32 +370,20 @@ class BDQN(OffPolicyAlgorithm):
         discounts: th.Tensor | float,
         online_next_features: th.Tensor | None = None,
         target_is_online: bool = False,
-        target_weights: th.Tensor | None = None,
-        selection_weights: th.Tensor | None = None,
     ) -> th.Tensor:
         """
-        ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9),
-        or with the plain max over ``W_target^T phi_target(x')`` when ``double_q`` is off.
+        ``y = r + gamma * [W_target^T phi_target(x')]_a_hat`` with ``a_hat = argmax_a [W^T phi(x')]_a`` (Eq. 9), ``W``
+        the Thompson draw of environment 0.
 
         :param online_next_features: ``phi(x')`` of the online torso when already computed
         :param target_is_online: the target torso equals the online one, so one forward pass serves both
-        :param target_weights: the weights in place of ``W_target`` (default: ``W_target``, the posterior mean)
-        :param selection_weights: the weights that pick ``a_hat`` on the online features (default: ``W``, the Thompson
-            draw of environment 0, Eq. 9)
         """
         head = self.policy.blr_head
-        if target_weights is None:
-            target_weights = head.target_weights
-        if selection_weights is None:
-            selection_weights = head.thompson_weights[0]
-        if not self.double_q:
-            next_q_values = head.q_values(self.feature_net_target(next_observations), target_weights)
-            return rewards + (1 - dones) * discounts * next_q_values.max(dim=1, keepdim=True).values
         if online_next_features is None:
             online_next_features = self.feature_net(next_observations)
-        next_actions = head.q_values(online_next_features, selection_weights).argmax(dim=1, keepdim=True)
+        next_actions = head.q_values(online_next_features, head.thompson_weights[0]).argmax(dim=1, keepdim=True)
         target_features = online_next_features if target_is_online else self.feature_net_target(next_observations)
-        next_q_values = th.gather(head.q_values(target_features, target_weights), dim=1, index=next_actions)
+        next_q_values = th.gather(head.q_values(target_features, head.target_weights), dim=1, index=next_actions)
         return rewards + (1 - dones) * discounts * next_q_values
 
     def _target_is_online(self) -> bool:
@@ -438,11 +423,6 @@ class BDQN(OffPolicyAlgorithm):
         head = self.policy.blr_head
         self.policy.set_training_mode(False)
         target_is_online = self._target_is_online()
-        target_weights, selection_weights = head.target_weights, None
-        if self.posterior_target_weights == "sample":
-            draw = blr.sample_weights(head.posterior_mean, head.precision_cholesky, 1, self.covariance_scale)[0]
-            # RLSVI: a_hat and its value from the same sampled Q-function
-            target_weights = selection_weights = draw.to(head.posterior_mean.dtype)
         stats = blr.BLRStatistics(head.n_actions, head.features_dim, device=self.device)
         chunk_size = self.posterior_chunk_samples()
         # The first chunk is kept to estimate the mean predictive std once the posterior is known.
@@ -453,16 +433,13 @@ class BDQN(OffPolicyAlgorithm):
                     data = self.replay_buffer.sample(min(chunk_size, n_transitions - start), env=self._vec_normalize_env)
                     discounts = data.discounts if data.discounts is not None else self.gamma
                     features = self.feature_net(data.observations)
-                    next_features = self.feature_net(data.next_observations) if self.double_q else None
                     targets = self._regression_targets(
                         data.next_observations,
                         data.rewards,
                         data.dones,
                         discounts,
-                        next_features,
+                        self.feature_net(data.next_observations),
                         target_is_online,
-                        target_weights,
-                        selection_weights,
                     )
                     stats.update(features, data.actions, targets)
                     if first_features is None:
@@ -504,11 +481,9 @@ class BDQN(OffPolicyAlgorithm):
 
     def posterior_warmup_steps(self) -> list[int]:
         """
-        Step counts of the warm-up refreshes (``posterior_warmup``): ``s, 2s, 4s, ...`` below
-        ``posterior_update_interval``, from ``s = max(learning_starts, batch_size)``; empty when off.
+        Step counts of the warm-up refreshes: ``s, 2s, 4s, ...`` below ``posterior_update_interval``, from
+        ``s = max(learning_starts, batch_size)``.
         """
-        if not self.posterior_warmup:
-            return []
         steps, step = [], max(self.learning_starts, self.batch_size, 1)
         while step < self.posterior_update_interval:
             steps.append(step)
@@ -533,17 +508,8 @@ class BDQN(OffPolicyAlgorithm):
             self.logger.record(key, value)
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
-        """Install the posterior-update and Thompson-sampling callbacks before the user's callbacks."""
-        if isinstance(callback, list):
-            callback = CallbackList(callback)
-        if not isinstance(callback, BaseCallback):
-            callback = ConvertCallback(callback)
-        callbacks = [PosteriorUpdateCallback(), ThompsonSamplingCallback(), callback]
-        if progress_bar:
-            callbacks.append(ProgressBarCallback())
-        combined = CallbackList(callbacks)
-        combined.init_callback(self)
-        return combined
+        """Install the non-finite data check, the posterior-update and Thompson-sampling callbacks before the user's."""
+        return install_callbacks(self, [PosteriorUpdateCallback(), ThompsonSamplingCallback()], callback, progress_bar)
 
     def learn(
         self: SelfBDQN,

@@ -368,9 +368,18 @@ class BDQNPolicy(BasePolicy):
         return self._predict(obs, deterministic=deterministic)
 
     def _predict(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
-        """Greedy actions on the posterior mean (``deterministic``) or on the first Thompson draw, for every row."""
-        weights = self.blr_head.posterior_mean if deterministic else self.blr_head.thompson_weights[0]
-        return self.blr_head.q_values(self.feature_net(obs), weights).argmax(dim=1).reshape(-1)
+        """
+        Greedy actions on the posterior mean (``deterministic``) or on the Thompson draws: with one row per environment
+        (``n_envs`` rows), row i acts on environment i's draw, as when acting in ``learn``; any other number of rows
+        acts on environment 0's draw.
+        """
+        features = self.feature_net(obs)
+        draws = self.blr_head.thompson_weights
+        if deterministic:
+            weights = self.blr_head.posterior_mean
+        else:
+            weights = draws if features.shape[0] == draws.shape[0] else draws[0]
+        return self.blr_head.q_values(features, weights).argmax(dim=1).reshape(-1)
 
     def thompson_actions(
         self, obs: PyTorchObs, weights: th.Tensor, with_mean_actions: bool = False
@@ -424,18 +433,8 @@ MlpPolicy = BDQNPolicy
 
 class CnnPolicy(BDQNPolicy):
     """
-    Policy class for BDQN when using images as input: the Nature CNN with 512 features, as in the paper.
-
-    :param observation_space: Observation space
-    :param action_space: Action space
-    :param lr_schedule: Learning rate schedule (could be constant)
-    :param net_arch: Hidden layer sizes after the features extractor (none by default: d = 512)
-    :param activation_fn: Activation function
-    :param features_extractor_class: Features extractor to use.
-    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
-    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
-    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
-    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    Policy class for BDQN when using images as input: :class:`BDQNPolicy` with the Nature CNN as features extractor
+    (512 features, as in the paper). Takes the parameters of :class:`BDQNPolicy`.
     """
 
     def __init__(
@@ -443,66 +442,30 @@ class CnnPolicy(BDQNPolicy):
         observation_space: spaces.Space,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        net_arch: list[int] | None = None,
-        activation_fn: type[nn.Module] = nn.ReLU,
+        *,
         features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
-        features_extractor_kwargs: dict[str, Any] | None = None,
-        normalize_images: bool = True,
-        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
-        optimizer_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(
-            observation_space,
-            action_space,
-            lr_schedule,
-            net_arch,
-            activation_fn,
-            features_extractor_class,
-            features_extractor_kwargs,
-            normalize_images,
-            optimizer_class,
-            optimizer_kwargs,
+            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
         )
 
 
 class MultiInputPolicy(BDQNPolicy):
     """
-    Policy class for BDQN when using dict observations as input.
-
-    :param observation_space: Observation space
-    :param action_space: Action space
-    :param lr_schedule: Learning rate schedule (could be constant)
-    :param net_arch: Hidden layer sizes after the features extractor; the last one is the feature dim d
-    :param activation_fn: Activation function
-    :param features_extractor_class: Features extractor to use.
-    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
-    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
-    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
-    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    Policy class for BDQN when using dict observations as input: :class:`BDQNPolicy` with SB3's ``CombinedExtractor``.
+    Takes the parameters of :class:`BDQNPolicy`.
     """
 
     def __init__(
         self,
-        observation_space: spaces.Dict,
+        observation_space: spaces.Space,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        net_arch: list[int] | None = None,
-        activation_fn: type[nn.Module] = nn.ReLU,
+        *,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
-        features_extractor_kwargs: dict[str, Any] | None = None,
-        normalize_images: bool = True,
-        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
-        optimizer_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(
-            observation_space,
-            action_space,
-            lr_schedule,
-            net_arch,
-            activation_fn,
-            features_extractor_class,
-            features_extractor_kwargs,
-            normalize_images,
-            optimizer_class,
-            optimizer_kwargs,
+            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
         )

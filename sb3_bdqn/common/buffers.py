@@ -138,4 +138,4 @@ class TruncationAwareReplayBuffer(ReplayBuffer):
             self.dones[batch_inds, env_inds].reshape(-1, 1),
             self._normalize_reward(self.rewards[batch_inds, env_inds].reshape(-1, 1), env),
         )
-        return ReplayBufferSamples(*tuple(map(self.to_torch, data)))
+        return ReplayBufferSamples(*(self.to_torch(array) for array in data))  # type: ignore[arg-type]

@@ -10,7 +10,11 @@ drive are described by protocols, so that this module needs no algorithm.
 from typing import Protocol
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.type_aliases import MaybeCallback
+
+from sb3_bdqn.common.finite_data import FiniteDataCallback
 
 
 class PosteriorModel(Protocol):
@@ -33,6 +37,26 @@ class ThompsonModel(Protocol):
     resample_on_episode_end: bool
 
     def resample_weights(self, indices: list[int] | None = None) -> None: ...
+
+
+def install_callbacks(
+    model: BaseAlgorithm, own_callbacks: list[BaseCallback], callback: MaybeCallback, progress_bar: bool = False
+) -> BaseCallback:
+    """
+    SB3's ``_init_callback`` with the algorithm's callbacks ahead of the user's: first the non-finite data check
+    (:class:`~sb3_bdqn.common.finite_data.FiniteDataCallback`), then ``own_callbacks``, then ``callback``, then the
+    progress bar.
+    """
+    if isinstance(callback, list):
+        callback = CallbackList(callback)
+    if not isinstance(callback, BaseCallback):
+        callback = ConvertCallback(callback)
+    callbacks = [FiniteDataCallback(), *own_callbacks, callback]
+    if progress_bar:
+        callbacks.append(ProgressBarCallback())
+    combined = CallbackList(callbacks)
+    combined.init_callback(model)
+    return combined
 
 
 def crossed_multiple(num_timesteps: int, n_envs: int, period: int) -> bool:

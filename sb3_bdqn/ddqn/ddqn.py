@@ -3,10 +3,16 @@
 import numpy as np
 import torch as th
 from stable_baselines3 import DQN
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import MaybeCallback
 from torch.nn import functional as F
 
+from sb3_bdqn.common.callbacks import install_callbacks
+from sb3_bdqn.common.save_util import CheckedLoadMixin
+from sb3_bdqn.common.validation import check_float, check_off_policy_arguments
 
-class DDQN(DQN):
+
+class DDQN(CheckedLoadMixin, DQN):
     """
     Double Deep Q-Network (Double DQN)
 
@@ -17,8 +23,34 @@ class DDQN(DQN):
     target network evaluates it,
     ``y = r + (1 - done) * discount * Q_target(s', argmax_a' Q_online(s', a'))``,
     instead of DQN's ``r + (1 - done) * discount * max_a' Q_target(s', a')``.
-    See :class:`stable_baselines3.DQN` for the parameters.
+    See :class:`stable_baselines3.DQN` for the parameters; the numeric ones are checked when the model is built.
     """
+
+    def _setup_model(self) -> None:
+        check_off_policy_arguments(
+            self.learning_rate,
+            self.buffer_size,
+            self.learning_starts,
+            self.batch_size,
+            self.tau,
+            self.gamma,
+            self.train_freq,
+            self.gradient_steps,
+            self.n_steps,
+            self.target_update_interval,
+            self.max_grad_norm,
+            self._stats_window_size,
+            self.verbose,
+            self.seed,
+            max_grad_norm_optional=False,
+        )
+        for name in ("exploration_fraction", "exploration_initial_eps", "exploration_final_eps"):
+            check_float(name, getattr(self, name), low=0.0, high=1.0)
+        super()._setup_model()
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        """Install the non-finite data check before the user's callbacks."""
+        return install_callbacks(self, [], callback, progress_bar)
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """

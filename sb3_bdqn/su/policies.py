@@ -220,8 +220,8 @@ class SUPosterior(nn.Module):
     - ``thompson_noise`` (n, d): ``eps_i ~ N(0, covariance_scale * Sigma)`` of each environment's draw
       ``w~_i = w + eps_i`` (the noise, not the draw, is held: the draw follows w as it trains, as in the
       authors' code);
-    - ``posterior_mean`` (1, d), float64: the BLR mean of w at the last draw. With ``centre_on_posterior_mean``
-      (set by :class:`~sb3_bdqn.su.SU` from its ``thompson_mean``) the draws are ``posterior_mean + eps_i`` instead.
+    - ``posterior_mean`` (1, d), float64: the BLR mean of w at the last draw (a diagnostic: the draws are centred on
+      the SGD-trained w, as in the authors' code).
 
     :param features_dim: d
     """
@@ -236,7 +236,6 @@ class SUPosterior(nn.Module):
     def __init__(self, features_dim: int) -> None:
         super().__init__()
         self.features_dim = features_dim
-        self.centre_on_posterior_mean = False
         stats = blr.BLRStatistics(1, features_dim)
         self.register_buffer("gram", stats.gram)
         self.register_buffer("feature_target", stats.feature_target)
@@ -246,12 +245,6 @@ class SUPosterior(nn.Module):
         self.register_buffer("precision_cholesky", blr.prior_cholesky(1, features_dim, 1.0))
         self.register_buffer("thompson_noise", th.zeros(1, features_dim))
         self.register_buffer("posterior_mean", th.zeros(1, features_dim, dtype=th.float64))
-
-    def centre(self, reward_weights: th.Tensor) -> th.Tensor:
-        """The centre of the Thompson draws: the trained w, or the BLR mean (``centre_on_posterior_mean``)."""
-        if self.centre_on_posterior_mean:
-            return self.posterior_mean[0].to(reward_weights.dtype)
-        return reward_weights
 
     @property
     def n_samples(self) -> int:
@@ -314,8 +307,6 @@ class SUPosterior(nn.Module):
         saved = state_dict.get(prefix + "thompson_noise")
         if saved is not None and saved.shape != self.thompson_noise.shape:
             self.thompson_noise = th.empty_like(saved, device=self.thompson_noise.device)
-        # Models saved before the BLR mean was kept: it is recomputed from the statistics at the next draw
-        state_dict.setdefault(prefix + "posterior_mean", self.posterior_mean.clone())
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
 
@@ -538,26 +529,31 @@ class SUPolicy(BasePolicy):
         return self._predict(obs, deterministic=deterministic)
 
     def _predict(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
-        """Greedy actions on the mean ``psi^T w`` (``deterministic``) or on the first Thompson draw, for every row."""
+        """
+        Greedy actions on the mean ``psi^T w`` (``deterministic``) or on the Thompson draws: with one row per
+        environment (``n_envs`` rows), row i acts on environment i's draw, as when acting in ``learn``; any other
+        number of rows acts on environment 0's draw.
+        """
         if deterministic:
             return self.su_net(obs).argmax(dim=1).reshape(-1)
-        return self.thompson_actions(obs, self.posterior.thompson_noise[:1])[0]
+        noise = self.posterior.thompson_noise
+        n_rows = (next(iter(obs.values())) if isinstance(obs, dict) else obs).shape[0]
+        return self.thompson_actions(obs, noise if n_rows == noise.shape[0] else noise[:1])[0]
 
     def thompson_actions(
         self, obs: PyTorchObs, noise: th.Tensor, with_mean_actions: bool = False
     ) -> tuple[th.Tensor, th.Tensor | None, th.Tensor]:
         """
-        Greedy actions on ``psi^T (c + eps)``, ties broken at random, from one pass, which also gives the reward
-        features of the chosen actions (what the BLR observes for this step). The centre c is w, or the BLR mean of w
-        (``posterior.centre``).
+        Greedy actions on ``psi^T (w + eps)``, ties broken at random, from one pass, which also gives the reward
+        features of the chosen actions (what the BLR observes for this step).
 
         :param obs: Observations, N rows
-        :param noise: eps, shape (1, d) shared by every row, or (N, d): row i acts on ``c + noise[i]``
-        :param with_mean_actions: also return the greedy actions on the centre ``psi^T c`` (same pass)
+        :param noise: eps, shape (1, d) shared by every row, or (N, d): row i acts on ``w + noise[i]``
+        :param with_mean_actions: also return the greedy actions on the mean ``psi^T w`` (same pass)
         :return: ``(thompson_actions, mean_actions or None, reward_features)``, shapes (N,), (N,) and (N, d)
         """
         phi, psi = self.su_net.features(obs)
-        weights = self.posterior.centre(self.su_net.reward_weights)
+        weights = self.su_net.reward_weights
         sampled = (psi @ (weights + noise).unsqueeze(-1)).squeeze(-1)
         actions = random_argmax(sampled)
         mean_actions = (psi @ weights).argmax(dim=1) if with_mean_actions else None
@@ -600,27 +596,9 @@ MlpPolicy = SUPolicy
 
 class CnnPolicy(SUPolicy):
     """
-    Policy class for SU when using images as input: the Nature CNN, and torch's default init of psi
-    (a constant ``psi_init`` suits one-hot states, not 512 CNN features).
-
-    :param observation_space: Observation space
-    :param action_space: Action space
-    :param lr_schedule: Learning rate schedule (could be constant)
-    :param net_arch: Hidden layer sizes of the shared torso after the features extractor
-    :param phi_net_arch: Hidden layer sizes of the phi head
-    :param reward_features_dim: d
-    :param psi_init: Constant initial weight of the psi layer, None for torch's default
-    :param normalize_reward_features: ``True``: each phi(s, a) to unit L2 norm; ``"joint"``: phi(s, .) over all
-        actions; ``False``: none
-    :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head)
-    :param activation_fn: Activation function
-    :param features_extractor_class: Features extractor to use.
-    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
-    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
-    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
-    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
-    :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (their Atari code)
-    :param reward_features_bias: Whether the linear layers of the phi head have biases (see :class:`SUPolicy`)
+    Policy class for SU when using images as input: :class:`SUPolicy` with the Nature CNN as features extractor and
+    torch's default initialisation of psi (a constant ``psi_init`` suits one-hot states, not 512 CNN features).
+    Takes the parameters of :class:`SUPolicy`.
     """
 
     def __init__(
@@ -628,102 +606,42 @@ class CnnPolicy(SUPolicy):
         observation_space: spaces.Space,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        net_arch: list[int] | None = None,
-        phi_net_arch: list[int] | None = None,
-        reward_features_dim: int = 20,
-        psi_init: float | None = None,
-        normalize_reward_features: bool | Literal["joint"] = False,
-        shared_successor_features: bool = False,
-        activation_fn: type[nn.Module] = nn.ReLU,
+        *,
         features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
-        features_extractor_kwargs: dict[str, Any] | None = None,
-        normalize_images: bool = True,
-        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
-        optimizer_kwargs: dict[str, Any] | None = None,
-        reward_weights_init: Literal["zero", "xavier"] = "zero",
-        reward_features_bias: bool = True,
+        psi_init: float | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(
             observation_space,
             action_space,
             lr_schedule,
-            net_arch,
-            phi_net_arch,
-            reward_features_dim,
-            psi_init,
-            normalize_reward_features,
-            shared_successor_features,
-            activation_fn,
-            features_extractor_class,
-            features_extractor_kwargs,
-            normalize_images,
-            optimizer_class,
-            optimizer_kwargs,
-            reward_weights_init,
-            reward_features_bias,
+            features_extractor_class=features_extractor_class,
+            psi_init=psi_init,
+            **kwargs,
         )
 
 
 class MultiInputPolicy(SUPolicy):
     """
-    Policy class for SU when using dict observations as input.
-
-    :param observation_space: Observation space
-    :param action_space: Action space
-    :param lr_schedule: Learning rate schedule (could be constant)
-    :param net_arch: Hidden layer sizes of the shared torso after the features extractor
-    :param phi_net_arch: Hidden layer sizes of the phi head
-    :param reward_features_dim: d
-    :param psi_init: Constant initial weight of the psi layer, None for torch's default
-    :param normalize_reward_features: ``True``: each phi(s, a) to unit L2 norm; ``"joint"``: phi(s, .) over all
-        actions; ``False``: none
-    :param shared_successor_features: ``psi(s, a) = ReLU(u_a) + ReLU(u_shared)`` (the authors' Atari head)
-    :param activation_fn: Activation function
-    :param features_extractor_class: Features extractor to use.
-    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor.
-    :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
-    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
-    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
-    :param reward_weights_init: Initial w: ``"zero"`` (the authors' tabular code) or ``"xavier"`` (their Atari code)
-    :param reward_features_bias: Whether the linear layers of the phi head have biases (see :class:`SUPolicy`)
+    Policy class for SU when using dict observations as input: :class:`SUPolicy` with SB3's ``CombinedExtractor`` and
+    torch's default initialisation of psi. Takes the parameters of :class:`SUPolicy`.
     """
 
     def __init__(
         self,
-        observation_space: spaces.Dict,
+        observation_space: spaces.Space,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        net_arch: list[int] | None = None,
-        phi_net_arch: list[int] | None = None,
-        reward_features_dim: int = 20,
-        psi_init: float | None = None,
-        normalize_reward_features: bool | Literal["joint"] = False,
-        shared_successor_features: bool = False,
-        activation_fn: type[nn.Module] = nn.ReLU,
+        *,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
-        features_extractor_kwargs: dict[str, Any] | None = None,
-        normalize_images: bool = True,
-        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
-        optimizer_kwargs: dict[str, Any] | None = None,
-        reward_weights_init: Literal["zero", "xavier"] = "zero",
-        reward_features_bias: bool = True,
+        psi_init: float | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(
             observation_space,
             action_space,
             lr_schedule,
-            net_arch,
-            phi_net_arch,
-            reward_features_dim,
-            psi_init,
-            normalize_reward_features,
-            shared_successor_features,
-            activation_fn,
-            features_extractor_class,
-            features_extractor_kwargs,
-            normalize_images,
-            optimizer_class,
-            optimizer_kwargs,
-            reward_weights_init,
-            reward_features_bias,
+            features_extractor_class=features_extractor_class,
+            psi_init=psi_init,
+            **kwargs,
         )

@@ -4,7 +4,6 @@ Exploration and Uncertainty in Temporal Difference Learning", NeurIPS 2019 (http
 """
 
 import copy
-import math
 import warnings
 from typing import Any, ClassVar, Literal, TypeVar
 
@@ -12,7 +11,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -31,9 +30,11 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_bdqn.common import blr
-from sb3_bdqn.common.callbacks import crossed_multiple
+from sb3_bdqn.common.callbacks import crossed_multiple, install_callbacks
 from sb3_bdqn.common.diagnostics import DisagreementCounter
 from sb3_bdqn.common.numerics import flushed_denormals
+from sb3_bdqn.common.save_util import CheckedLoadMixin
+from sb3_bdqn.common.validation import check_float, check_int, check_off_policy_arguments
 from sb3_bdqn.su.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SUNetwork, SUPolicy, SUQNetwork, near_maxima
 
 SelfSU = TypeVar("SelfSU", bound="SU")
@@ -78,13 +79,7 @@ SU_DEEP_SEA_KWARGS: dict[str, Any] = dict(
     n_policy_samples=20,
     policy_noise_scale=0.01,
     posterior_decay=0.0,
-    decay_prior=False,
-    observe_warmup=True,
-    bootstrap_weights="target",
-    thompson_mean="weights",
     policy_draws="independent",
-    refit_posterior=False,
-    q_bootstrap="expected_sarsa",
     reward_loss="mse",
     detach_reward_features=True,
     max_grad_norm=None,
@@ -167,31 +162,15 @@ def expected_sarsa_targets(
 
 def _check_options(
     detach_reward_features: bool,
-    decay_prior: bool,
-    observe_warmup: bool,
-    bootstrap_weights: str,
-    thompson_mean: str,
     policy_draws: str,
-    q_bootstrap: str,
     n_steps: int,
     replay_buffer_class: type[ReplayBuffer] | None,
 ) -> None:
     """Refuse SU's flags and choices outside their accepted values, naming the parameter."""
-    for flag_name, flag in (
-        ("detach_reward_features", detach_reward_features),
-        ("decay_prior", decay_prior),
-        ("observe_warmup", observe_warmup),
-    ):
-        if not isinstance(flag, bool):
-            raise ValueError(f"{flag_name} must be True or False, got {flag!r}")
-    if bootstrap_weights not in ("target", "online"):
-        raise ValueError(f"bootstrap_weights must be 'target' or 'online', got {bootstrap_weights!r}")
-    if thompson_mean not in ("weights", "posterior"):
-        raise ValueError(f"thompson_mean must be 'weights' or 'posterior', got {thompson_mean!r}")
+    if not isinstance(detach_reward_features, bool):
+        raise ValueError(f"detach_reward_features must be True or False, got {detach_reward_features!r}")
     if policy_draws not in ("independent", "joint"):
         raise ValueError(f"policy_draws must be 'independent' or 'joint', got {policy_draws!r}")
-    if q_bootstrap not in ("expected_sarsa", "max"):
-        raise ValueError(f"q_bootstrap must be 'expected_sarsa' or 'max', got {q_bootstrap!r}")
     if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps != 1:
         raise ValueError(
             f"n_steps must be 1, got {n_steps!r}: SU's successor-feature target needs phi(s_k, a_k) at every step "
@@ -204,7 +183,7 @@ def _check_options(
         )
 
 
-class SU(OffPolicyAlgorithm):
+class SU(CheckedLoadMixin, OffPolicyAlgorithm):
     """
     Successor Uncertainties (SU): Thompson sampling of a Q-function ``psi(s, a)^T w~`` built from successor features
     psi and one reward-weight vector w with a Bayesian linear regression (BLR) posterior.
@@ -215,8 +194,7 @@ class SU(OffPolicyAlgorithm):
     features ``psi(s, a) ~ E[sum_t gamma^t phi(s_t, a_t)]`` and ``Q = psi^T w``. The BLR of observed rewards on phi
     (prior ``N(0, prior_variance I)``, noise ``noise_variance``, float64, updated at every environment step with phi
     as computed when acting) gives ``Sigma``; as in both of the authors' code bases, the mean of the draws is the
-    SGD-trained w and the BLR supplies ``Sigma`` only (``thompson_mean="posterior"`` centres them on the BLR mean
-    instead): ``w~_i = w + eps_i``, ``eps_i ~ N(0, Sigma)``, one draw per
+    SGD-trained w and the BLR supplies ``Sigma`` only: ``w~_i = w + eps_i``, ``eps_i ~ N(0, Sigma)``, one draw per
     environment, redrawn when its episode ends (and/or every ``sample_interval`` steps). Losses, one optimizer step
     on their sum: ``MSE(phi^T w, r)`` (or Huber: ``reward_loss``);
     ``Huber(psi(s, a), phi(s, a) + gamma (1 - d) sum_a' pi_hat(a'|s') psi_tgt(s', a'))``;
@@ -279,33 +257,12 @@ class SU(OffPolicyAlgorithm):
     :param posterior_decay: forgetting of the BLR statistics: before each observation, the earlier ones are weighted by
         ``1 - posterior_decay`` (0, the default: none, as the authors' tabular code; 1e-5 per sample in their Atari
         code), so ``Sigma`` reflects about the last ``1 / posterior_decay`` observations instead of shrinking for ever
-    :param decay_prior: with ``posterior_decay``, the prior's precision decays too (by the same factor per
-        observation), as in the authors' Atari code, whose precision ``I + sum phi phi^T`` decays as a whole: directions
-        that are no longer observed regain variance beyond the prior's. False (the default): the prior stays
-        ``N(0, prior_variance I)``
-    :param observe_warmup: add the rewards of the ``learning_starts`` warm-up (uniformly random actions, phi of the
-        untrained network) to the BLR statistics (True, the default); False leaves them out, as the authors' Atari code
-    :param bootstrap_weights: the w of the Q target and of ``pi_hat``'s means ``psi_tgt(s', a')^T w``: ``"target"``,
-        the target network's (the default), or ``"online"``, the trained w, as the authors' Atari code (target psi,
-        online w). Measured with the other defaults on CartPole-v1 (3e4 steps, tuning seeds 100 and 101, deterministic
-        evaluation over 20 episodes, ``benchmarks/su_defaults.py``): 106.4 and 104.8 with the target's w, 38.0 and 85.5
-        with the online w
-    :param thompson_mean: the centre of the Thompson draws and of ``pi_hat``'s draws: ``"weights"``, the SGD-trained
-        w (both of the authors' code bases, the default), or ``"posterior"``, the BLR mean of w from the same
-        statistics as ``Sigma`` (refreshed at every draw), so that the centre averages noisy rewards as the posterior
-        does instead of following the last minibatches. The Q target and greedy evaluation keep the trained w
+        (the prior stays ``N(0, prior_variance I)``). The rewards of the ``learning_starts`` warm-up are observed too.
     :param policy_draws: how ``pi_hat`` is estimated: ``"independent"`` normals per action with each Q's own posterior
         std (both of the authors' code bases, the default), which ignore that the actions' values share w, or
-        ``"joint"`` draws ``w~ ~ N(centre, policy_noise_scale^2 Sigma)``, each giving a whole Q-function, so that
+        ``"joint"`` draws ``w~ ~ N(w, policy_noise_scale^2 Sigma)``, each giving a whole Q-function, so that
         with ``policy_noise_scale`` equal to ``covariance_scale ** 0.5`` pi_hat is the acting policy's probability of
         each action (up to the target network's w in place of the online one)
-    :param refit_posterior: at every draw, recompute the BLR statistics from every transition in the replay buffer
-        with phi as the network computes it then (False, the default and both of the authors' code bases: the
-        statistics accumulate phi as computed when acting, so ``Sigma`` mixes features of networks long trained
-        away). Costs a forward pass over the replay per draw; not with ``posterior_decay``
-    :param q_bootstrap: the value at s' in the Q target: ``"expected_sarsa"``, ``sum_a' pi_hat psi_tgt(s', a')^T w``
-        (the authors' Atari code, the default), or ``"max"``, ``max_a' psi_tgt(s', a')^T w`` (their tabular code);
-        the successor-feature target follows ``pi_hat`` either way
     :param reward_loss: loss of the reward regression ``phi^T w ~ r``: ``"mse"`` (the authors' tabular code) or
         ``"huber"`` (their Atari code)
     :param detach_reward_features: phi(s, a) enters the successor-feature target detached (True, the authors' tabular
@@ -331,6 +288,19 @@ class SU(OffPolicyAlgorithm):
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
+    }
+    # The BLR mean of w, which older files lack (recomputed at the next draw)
+    buffers_added_since: ClassVar[tuple[tuple[str, str], ...]] = (("policy", "posterior.posterior_mean"),)
+    # Options of earlier versions (what they now always do) and their state, which files saved by them hold
+    retired_settings: ClassVar[dict[str, Any]] = {
+        "q_bootstrap": "expected_sarsa",
+        "decay_prior": False,
+        "observe_warmup": True,
+        "bootstrap_weights": "target",
+        "thompson_mean": "weights",
+        "refit_posterior": False,
+        "prior_weight": None,
+        "_warmup_step": None,
     }
     # Every n-th acting step also computes the mean-greedy actions, to log rollout/thompson_disagreement (as BDQN)
     disagreement_every: int = 8
@@ -365,13 +335,7 @@ class SU(OffPolicyAlgorithm):
         n_policy_samples: int = 20,
         policy_noise_scale: float = 0.01,
         posterior_decay: float = 0.0,
-        decay_prior: bool = False,
-        observe_warmup: bool = True,
-        bootstrap_weights: Literal["target", "online"] = "target",
-        thompson_mean: Literal["weights", "posterior"] = "weights",
         policy_draws: Literal["independent", "joint"] = "independent",
-        refit_posterior: bool = False,
-        q_bootstrap: Literal["expected_sarsa", "max"] = "expected_sarsa",
         reward_loss: str = "mse",
         detach_reward_features: bool = True,
         max_grad_norm: float | None = 10,
@@ -383,58 +347,43 @@ class SU(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        for name, value in (
-            ("batch_size", batch_size),
-            ("target_update_interval", target_update_interval),
-            ("n_policy_samples", n_policy_samples),
-            *([("sample_interval", sample_interval)] if sample_interval is not None else []),
-        ):
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        check_off_policy_arguments(
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            n_steps,
+            target_update_interval,
+            max_grad_norm,
+            stats_window_size,
+            verbose,
+            seed,
+        )
+        check_int("n_policy_samples", n_policy_samples)
+        if sample_interval is not None:
+            check_int("sample_interval", sample_interval)
         if sample_interval is None and not resample_on_episode_end:
             raise ValueError(
                 "the Thompson draw would never change: set resample_on_episode_end=True or sample_interval to a positive "
                 "integer (got sample_interval=None and resample_on_episode_end=False)"
             )
-        for variance_name, variance in (("prior_variance", prior_variance), ("noise_variance", noise_variance)):
-            if isinstance(variance, bool) or not (
-                isinstance(variance, int | float) and math.isfinite(variance) and variance > 0
-            ):
-                raise ValueError(f"{variance_name} must be a finite positive float, got {variance!r}")
-        for scale_name, scale in (("covariance_scale", covariance_scale), ("policy_noise_scale", policy_noise_scale)):
-            if isinstance(scale, bool) or not (isinstance(scale, int | float) and math.isfinite(scale) and scale >= 0):
-                raise ValueError(f"{scale_name} must be a finite float >= 0, got {scale!r}")
-        if not (0.0 <= gamma <= 1.0):
-            raise ValueError(f"gamma must lie in [0, 1], got {gamma!r}")
+        check_float("prior_variance", prior_variance, low=0.0, low_open=True)
+        check_float("noise_variance", noise_variance, low=0.0, low_open=True)
+        check_float("covariance_scale", covariance_scale, low=0.0)
+        check_float("policy_noise_scale", policy_noise_scale, low=0.0)
+        check_float("posterior_decay", posterior_decay, low=0.0, high=1.0, high_open=True)
         if reward_loss not in ("mse", "huber"):
             raise ValueError(f"reward_loss must be 'mse' or 'huber', got {reward_loss!r}")
         _check_options(
             detach_reward_features=detach_reward_features,
-            decay_prior=decay_prior,
-            observe_warmup=observe_warmup,
-            bootstrap_weights=bootstrap_weights,
-            thompson_mean=thompson_mean,
             policy_draws=policy_draws,
-            q_bootstrap=q_bootstrap,
             n_steps=n_steps,
             replay_buffer_class=replay_buffer_class,
         )
-        if isinstance(posterior_decay, bool) or not (
-            isinstance(posterior_decay, int | float) and 0.0 <= posterior_decay < 1.0
-        ):
-            raise ValueError(f"posterior_decay must lie in [0, 1), got {posterior_decay!r}")
-        if not isinstance(refit_posterior, bool):
-            raise ValueError(f"refit_posterior must be True or False, got {refit_posterior!r}")
-        if refit_posterior and not observe_warmup:
-            raise ValueError(
-                "refit_posterior=True observes every stored transition, the warm-up's included: use observe_warmup=True "
-                "(got observe_warmup=False) or refit_posterior=False"
-            )
-        if refit_posterior and posterior_decay > 0:
-            raise ValueError(
-                f"refit_posterior=True recomputes the statistics from the replay buffer, which has no ages to decay by: "
-                f"use posterior_decay=0 (got {posterior_decay!r}) or refit_posterior=False"
-            )
 
         policy_kwargs = self._default_policy_kwargs(policy, policy_kwargs)
         super().__init__(
@@ -472,15 +421,7 @@ class SU(OffPolicyAlgorithm):
         self.n_policy_samples = n_policy_samples
         self.policy_noise_scale = policy_noise_scale
         self.posterior_decay = posterior_decay
-        self.decay_prior = decay_prior
-        self.observe_warmup = observe_warmup
-        self.bootstrap_weights = bootstrap_weights
-        self.thompson_mean = thompson_mean
         self.policy_draws = policy_draws
-        self.refit_posterior = refit_posterior
-        self.q_bootstrap = q_bootstrap
-        # Weight of the prior in the precision, (1 - posterior_decay)^n after n observations with decay_prior
-        self.prior_weight = 1.0
         self.reward_loss = reward_loss
         self.detach_reward_features = detach_reward_features
         self.max_grad_norm = max_grad_norm
@@ -488,14 +429,11 @@ class SU(OffPolicyAlgorithm):
         self._n_calls = 0
         # Schedule counter, pickled with the model: Thompson draws made, one per environment redrawn
         self.n_thompson_resamples = 0
+        self.n_posterior_failures = 0
         self._disagreement = DisagreementCounter()
         self._n_action_calls = 0
         # phi(s, a) of the actions just taken, from the acting pass (None after uniformly random actions)
         self._acting_reward_features: th.Tensor | None = None
-        # Whether the actions just taken were the uniformly random warm-up's (before learning_starts)
-        self._warmup_step = False
-        # (s, a, r) of the environment step being observed, until SB3 stores it (for refit_statistics)
-        self._pending_step: tuple[Any, Any, Any] | None = None
 
         if _init_setup_model:
             self._setup_model()
@@ -520,12 +458,6 @@ class SU(OffPolicyAlgorithm):
         # Copy running stats, see https://github.com/DLR-RM/stable-baselines3/issues/996
         self.batch_norm_stats: list[th.Tensor] = get_parameters_by_name(self.su_net, ["running_"])
         self.batch_norm_stats_target: list[th.Tensor] = get_parameters_by_name(self.su_net_target, ["running_"])
-        if self.refit_posterior and not isinstance(self.replay_buffer.observations, np.ndarray):  # type: ignore[union-attr]
-            raise ValueError(
-                "refit_posterior=True needs a replay buffer that stores observations in one array (ReplayBuffer), got "
-                f"{type(self.replay_buffer).__name__}"
-            )
-        self.policy.posterior.centre_on_posterior_mean = self.thompson_mean == "posterior"
         self.policy.posterior.reset(self.prior_variance, self.n_envs, self.covariance_scale)
         if self.n_envs > self.target_update_interval:
             warnings.warn(
@@ -557,8 +489,7 @@ class SU(OffPolicyAlgorithm):
         Before ``learning_starts`` the actions are uniformly random, as in SB3's off-policy warm-up.
         """
         self._acting_reward_features = None
-        self._warmup_step = self.num_timesteps < learning_starts
-        if self._warmup_step:
+        if self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         assert self._last_obs is not None, "self._last_obs was not set"
         self._n_action_calls += 1
@@ -593,50 +524,17 @@ class SU(OffPolicyAlgorithm):
         if reward_features is None:
             reward_features = self._taken_reward_features(observations, actions)
         reward_tensor = th.as_tensor(np.asarray(rewards, dtype=np.float64).reshape(-1), device=self.device)
+        # Checked before anything is added (one synchronisation, which acting has already made): a non-finite phi
+        # means non-finite network weights, and the statistics keep what they held
+        if not bool(th.isfinite(reward_features).all() & th.isfinite(reward_tensor).all()):
+            raise blr.NonFiniteStatisticsError(
+                f"SU at step {self.num_timesteps}: the reward features phi(s, a) or rewards of this step are not finite "
+                "(non-finite network weights?); the posterior statistics were left as they were"
+            )
         stats = self.policy.posterior.statistics()
         # Every earlier observation ages by one step per environment that just stepped
-        factor = (1.0 - self.posterior_decay) ** reward_tensor.shape[0]
-        stats.decay(factor)
-        if self.decay_prior:
-            self.prior_weight = max(self.prior_weight * factor, float(np.finfo(np.float64).tiny))
-        # Finiteness is checked when Sigma is refreshed (resample_weights), not here: no device sync per step
+        stats.decay((1.0 - self.posterior_decay) ** reward_tensor.shape[0])
         stats.update(reward_features, None, reward_tensor, check_finite=False)
-
-    def refit_statistics(self, chunk_size: int = 4096) -> None:
-        """
-        Recompute the BLR statistics from every transition in the replay buffer, with phi as the network computes it
-        now, plus the environment step being observed (the callback runs before SB3 stores it, in the row it is about
-        to overwrite once the buffer is full).
-
-        :param chunk_size: transitions per forward pass
-        """
-        buffer = self.replay_buffer
-        assert buffer is not None and isinstance(buffer.observations, np.ndarray)
-        stats = self.policy.posterior.statistics()
-        stats.gram.zero_()
-        stats.feature_target.zero_()
-        stats.counts.zero_()
-        pending = self._pending_step
-        if buffer.full:
-            # With a pending step, its row is about to be overwritten: leave that transition out
-            spans = [(0, buffer.pos), (buffer.pos + 1, buffer.buffer_size)] if pending else [(0, buffer.buffer_size)]
-        else:
-            spans = [(0, buffer.pos)]
-        chunks: list[tuple[Any, Any, Any]] = []
-        for low, high in spans:
-            for start in range(low, high, chunk_size):
-                rows = slice(start, min(start + chunk_size, high))
-                observations = buffer.observations[rows].reshape(-1, *self.observation_space.shape)  # type: ignore[misc]
-                chunks.append((observations, buffer.actions[rows], buffer.rewards[rows]))
-        if pending is not None:
-            chunks.append(pending)
-        for chunk_obs, actions, rewards in chunks:
-            if self._vec_normalize_env is not None:  # stored unnormalised, sampled normalised
-                chunk_obs = self._vec_normalize_env.normalize_obs(chunk_obs)
-                rewards = self._vec_normalize_env.normalize_reward(rewards)
-            features = self._taken_reward_features(chunk_obs, actions)
-            targets = th.as_tensor(np.asarray(rewards, dtype=np.float64).reshape(-1), device=self.device)
-            stats.update(features, None, targets, check_finite=False)
 
     def _taken_reward_features(self, observations: Any, actions: Any) -> th.Tensor:
         """phi(s, a) of the actions taken, from the network as it is now: shape (N, d)."""
@@ -646,34 +544,30 @@ class SU(OffPolicyAlgorithm):
             phi, _ = self.su_net.features(obs)
         return phi[th.arange(phi.shape[0], device=self.device), action_tensor]
 
-    def posterior_variances(self) -> tuple[float, float]:
-        """
-        The prior and noise variances of the BLR as they stand: with ``decay_prior`` the prior's precision has decayed
-        with the observations, ``prior_variance / prior_weight``.
-
-        :return: ``(prior_variance, noise_variance)``
-        """
-        return self.prior_variance / self.prior_weight, self.noise_variance
-
     def resample_weights(self, indices: list[int] | None = None) -> None:
         """
         Refresh ``Sigma`` from the statistics and redraw the Thompson noise, one draw per environment.
 
+        Statistics that are finite but cannot be factorised even with jitter (no data gives such a Gram matrix; an
+        overwritten state can) keep the previous ``Sigma``: warned about and counted in ``posterior/n_failures``.
+
         :param indices: redraw only the noise of these environments (default: all)
+        :raises NonFiniteStatisticsError: if the statistics are not finite
         """
         posterior = self.policy.posterior
         if posterior.n_samples != self.n_envs:
             # Loaded with another number of environments: one Thompson draw per environment
             posterior.thompson_noise = th.zeros(self.n_envs, posterior.features_dim, device=self.device)
             indices = None
-        posterior.centre_on_posterior_mean = self.thompson_mean == "posterior"
-        if self.refit_posterior:
-            self.refit_statistics()
         if not bool(th.isfinite(posterior.gram).all() & th.isfinite(posterior.feature_target).all()):
             raise blr.NonFiniteStatisticsError(
-                "non-finite features or rewards in the posterior statistics of SU (a NaN or inf reward, or phi)"
+                f"SU at step {self.num_timesteps}: the posterior statistics are not finite (as loaded or set from outside)"
             )
-        posterior.refresh(*self.posterior_variances())
+        try:
+            posterior.refresh(self.prior_variance, self.noise_variance)
+        except th.linalg.LinAlgError as error:
+            self.n_posterior_failures += 1
+            warnings.warn(f"SU at step {self.num_timesteps}: posterior refresh failed, previous Sigma kept: {error}")
         posterior.resample(indices=indices, covariance_scale=self.covariance_scale)
         self.n_thompson_resamples += self.n_envs if indices is None else len(indices)
 
@@ -683,10 +577,11 @@ class SU(OffPolicyAlgorithm):
         if rate is not None:
             self.logger.record("rollout/thompson_disagreement", rate)
         posterior = self.policy.posterior
-        share = blr.prior_share(posterior.statistics(), *self.posterior_variances())
+        share = blr.prior_share(posterior.statistics(), self.prior_variance, self.noise_variance)
         self.logger.record("posterior/prior_share", share.item())
         self.logger.record("posterior/n_observations", int(posterior.counts.item()))
         self.logger.record("posterior/n_resamples", self.n_thompson_resamples)
+        self.logger.record("posterior/n_failures", self.n_posterior_failures)
         super().dump_logs()
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
@@ -741,16 +636,12 @@ class SU(OffPolicyAlgorithm):
         weights = self.su_net.reward_weights
         with th.no_grad():
             next_psi = self.su_net_target.successor_features(data.next_observations)
-            # The w of the Q target and of pi_hat's means: the target network's, or the online one (the Atari code's)
-            next_weights = (self.su_net if self.bootstrap_weights == "online" else self.su_net_target).reward_weights
-            next_q = next_psi @ next_weights
+            # The w of the Q target and of pi_hat's means: the target network's (the Atari code's is the online one)
+            next_weights = self.su_net_target.reward_weights
             probabilities = self.policy_probabilities(next_psi, next_weights)
             successor_targets, q_targets = expected_sarsa_targets(
                 phi_taken.detach(), data.rewards, next_psi, probabilities, next_weights, data.dones, self.gamma
             )
-            if self.q_bootstrap == "max":
-                # The tabular code's Q target: the greedy value at s' (the successor features still follow pi_hat)
-                q_targets = data.rewards + self.gamma * (1 - data.dones) * next_q.amax(dim=1, keepdim=True)
             entropy = -(probabilities * probabilities.clamp_min(1e-12).log()).sum(dim=1).mean()
         if not self.detach_reward_features:
             # The Atari code's phi term with its gradient, so the successor-feature loss trains phi too (adds exactly 0)
@@ -770,34 +661,23 @@ class SU(OffPolicyAlgorithm):
     def policy_probabilities(self, successor_features: th.Tensor, weights: th.Tensor) -> th.Tensor:
         """
         ``pi_hat(a | s)``, the probability that a is greedy under a Thompson draw, from ``n_policy_samples`` draws
-        centred where the acting draws are (``psi^T w``, or ``psi^T`` the BLR mean with ``thompson_mean="posterior"``):
-        independent normals per action with ``policy_noise_scale`` times each Q's posterior std
+        centred on ``psi^T w``: independent normals per action with ``policy_noise_scale`` times each Q's posterior std
         (``policy_draws="independent"``), or joint draws of w with ``policy_noise_scale^2 Sigma`` (``"joint"``).
 
         :param successor_features: psi(s, a), shape (N, |A|, d)
-        :param weights: the w of the centre with ``thompson_mean="weights"``, shape (d,)
+        :param weights: w, the centre of the draws, shape (d,)
         :return: Probabilities, shape (N, |A|)
         """
-        centre = self.policy.posterior.centre(weights)
         if self.policy_draws == "joint":
             noise = self.policy.posterior.draw_noise(self.n_policy_samples, self.policy_noise_scale**2)
-            return joint_thompson_probabilities(successor_features, centre + noise.to(centre.dtype))
-        means = successor_features @ centre
+            return joint_thompson_probabilities(successor_features, weights + noise.to(weights.dtype))
+        means = successor_features @ weights
         stds = self.policy_noise_scale * self.policy.posterior.q_std(successor_features).to(means.dtype)
         return thompson_probabilities(means, stds, self.n_policy_samples)
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
-        """Install :class:`SUPosteriorCallback` before the user's callbacks."""
-        if isinstance(callback, list):
-            callback = CallbackList(callback)
-        if not isinstance(callback, BaseCallback):
-            callback = ConvertCallback(callback)
-        callbacks = [SUPosteriorCallback(), callback]
-        if progress_bar:
-            callbacks.append(ProgressBarCallback())
-        combined = CallbackList(callbacks)
-        combined.init_callback(self)
-        return combined
+        """Install the non-finite data check and :class:`SUPosteriorCallback` before the user's callbacks."""
+        return install_callbacks(self, [SUPosteriorCallback()], callback, progress_bar)
 
     def learn(
         self: SelfSU,
@@ -879,7 +759,6 @@ class SU(OffPolicyAlgorithm):
             "q_net_target",
             "_disagreement",
             "_acting_reward_features",
-            "_pending_step",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -910,8 +789,7 @@ class SUPosteriorCallback(BaseCallback):
     Thompson noise of every environment if ``model.sample_interval`` was crossed, else (with
     ``model.resample_on_episode_end``) of each environment whose episode just ended. It runs before the transition is
     stored, when ``model._last_obs`` is still s, and before a draw, so the draw after the last step of an episode
-    already knows that step's reward. With ``model.observe_warmup`` off, the steps of the uniformly random warm-up
-    (before ``learning_starts``) are not observed.
+    already knows that step's reward.
     """
 
     model: SU
@@ -919,29 +797,13 @@ class SUPosteriorCallback(BaseCallback):
     def _on_step(self) -> bool:
         model = self.model
         assert model._last_obs is not None
-        if model.observe_warmup or not model._warmup_step:
-            model.observe_rewards(
-                model._last_obs, self.locals["buffer_actions"], self.locals["rewards"], model._acting_reward_features
-            )
-            if model.refit_posterior:
-                # A refit reads the replay buffer, which does not hold this step yet; kept unnormalised, as stored
-                normalizer = model._vec_normalize_env
-                model._pending_step = (
-                    model._last_obs if normalizer is None else model._last_original_obs,
-                    self.locals["buffer_actions"],
-                    self.locals["rewards"] if normalizer is None else normalizer.get_original_reward(),
-                )
-        try:
-            self._redraw(model)
-        finally:
-            model._pending_step = None
-        return True
-
-    def _redraw(self, model: SU) -> None:
-        """Redraw every environment's noise when ``sample_interval`` is crossed, else those whose episode just ended."""
+        model.observe_rewards(
+            model._last_obs, self.locals["buffer_actions"], self.locals["rewards"], model._acting_reward_features
+        )
         if model.sample_interval is not None and crossed_multiple(self.num_timesteps, model.n_envs, model.sample_interval):
             model.resample_weights()
         elif model.resample_on_episode_end:
             ended = np.flatnonzero(self.locals["dones"])
             if ended.size > 0:
                 model.resample_weights(indices=ended.tolist())
+        return True
