@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from sb3_bdqn import BDQN
 from sb3_bdqn.bdqn import CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_bdqn.bdqn.policies import BDQNPolicy
+from sb3_bdqn.common import blr
 
 SMALL = dict(
     learning_starts=50,
@@ -419,18 +420,35 @@ def test_gradient_reaches_torso_only():
     assert any(not th.equal(value, torso_state[key]) for key, value in model.feature_net.state_dict().items())
 
 
-def test_non_finite_features_keep_previous_posterior():
+def test_non_finite_features_are_refused_and_keep_the_previous_posterior():
     model = small_model(seed=0)
     model.learn(200)
     head = model.policy.blr_head
-    mean_before = head.posterior_mean.clone()
+    before = deepcopy(head.state_dict())
     with th.no_grad():
         next(model.feature_net.parameters()).fill_(float("nan"))
-    with pytest.warns(UserWarning, match="posterior update skipped"):
+    with pytest.raises(blr.NonFiniteStatisticsError, match="at step 200: posterior refresh refused"):
+        model.update_posterior()
+    for key, value in head.state_dict().items():
+        assert th.equal(value, before[key]), key
+
+
+def test_a_factorisation_failure_keeps_the_previous_posterior(monkeypatch):
+    """Finite statistics that no jitter can factorise: the previous posterior stays, warned about and counted."""
+    model = small_model(seed=0)
+    model.learn(200)
+    head = model.policy.blr_head
+    before = deepcopy(head.state_dict())
+
+    def failing(*args, **kwargs):
+        raise th.linalg.LinAlgError("not positive definite")
+
+    monkeypatch.setattr(blr, "posterior", failing)
+    with pytest.warns(UserWarning, match="posterior update skipped, previous posterior kept"):
         model.update_posterior()
     assert model.n_posterior_failures == 1
-    assert th.equal(head.posterior_mean, mean_before)
-    assert th.isfinite(head.posterior_mean).all() and th.isfinite(head.precision_cholesky).all()
+    for key, value in head.state_dict().items():
+        assert th.equal(value, before[key]), key
 
 
 def test_seed_reproducibility():

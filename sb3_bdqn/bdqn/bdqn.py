@@ -23,7 +23,7 @@ from sb3_bdqn.common.callbacks import PosteriorUpdateCallback, ThompsonSamplingC
 from sb3_bdqn.common.diagnostics import DisagreementCounter
 from sb3_bdqn.common.numerics import flushed_denormals
 from sb3_bdqn.common.save_util import CheckedLoadMixin
-from sb3_bdqn.common.validation import check_float, check_int, check_off_policy_arguments
+from sb3_bdqn.common.validation import check_float, check_int, check_off_policy_arguments, got
 
 SelfBDQN = TypeVar("SelfBDQN", bound="BDQN")
 
@@ -411,8 +411,11 @@ class BDQN(CheckedLoadMixin, OffPolicyAlgorithm):
         redraws at the end of its episode instead, so a draw lasts a whole episode).
 
         The transitions are streamed in chunks into float64 sufficient statistics: the memory beyond those
-        (|A| d^2 doubles) is one chunk's, whatever B. If the statistics are not finite or cannot be factorised,
-        the previous posterior is kept and the failure is warned about and logged (``posterior/n_failures``).
+        (|A| d^2 doubles) is one chunk's, whatever B. Non-finite features or targets are refused with
+        :class:`~sb3_bdqn.common.blr.NonFiniteStatisticsError`; statistics that cannot be factorised even with jitter
+        leave the previous posterior in place, warned about and logged (``posterior/n_failures``).
+
+        :raises NonFiniteStatisticsError: if the features or targets of the sampled transitions are not finite
         """
         assert self.replay_buffer is not None, "update_posterior needs a replay buffer"
         self.posterior_update_pending = False
@@ -456,9 +459,14 @@ class BDQN(CheckedLoadMixin, OffPolicyAlgorithm):
                     mean, precision_cholesky = blr.posterior(stats, self.prior_variance, noise_variance)
                     if not bool(th.isfinite(mean).all()):
                         raise blr.NonFiniteStatisticsError("the posterior mean is not finite")
-        except (blr.NonFiniteStatisticsError, th.linalg.LinAlgError) as error:
+        except blr.NonFiniteStatisticsError as error:
+            raise blr.NonFiniteStatisticsError(
+                f"BDQN at step {self.num_timesteps}: posterior refresh refused, {error} (the torso's features of the "
+                "replay or its targets are not finite); the previous posterior is kept"
+            ) from error
+        except th.linalg.LinAlgError as error:
             self.n_posterior_failures += 1
-            warnings.warn(f"BDQN posterior update skipped, previous posterior kept: {error}")
+            warnings.warn(f"BDQN at step {self.num_timesteps}: posterior update skipped, previous posterior kept: {error}")
             self._record("posterior/n_failures", self.n_posterior_failures)
             return
         head.set_posterior(mean, precision_cholesky)
@@ -581,8 +589,8 @@ def parse_noise_variance(noise_variance: float | str) -> tuple[bool, float]:
     :raises ValueError: for anything else
     """
     error = ValueError(
-        f"noise_variance must be a finite positive float, 'auto' or 'auto_<initial value>' (e.g. 'auto_0.1'), "
-        f"got {noise_variance!r}"
+        f"noise_variance must be a finite number > 0, 'auto' or 'auto_<initial value>' (e.g. 'auto_0.1'), "
+        f"{got(noise_variance)}"
     )
     learned, value = isinstance(noise_variance, str), noise_variance
     if isinstance(noise_variance, str):

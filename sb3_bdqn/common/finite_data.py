@@ -7,9 +7,11 @@ first among the callbacks of every environment step, after ``env.step()`` and be
 the model keeps the weights, buffer and statistics it had before that step and can be saved.
 """
 
+import math
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 
 
@@ -26,6 +28,16 @@ def _non_finite_row(values: Any) -> int | None:
     if finite.all():
         return None
     return int(np.flatnonzero(~finite)[0])
+
+
+def _surely_finite(values: np.ndarray) -> bool:
+    """
+    True when every value is finite, from one sum (NaN and inf propagate through it; summed as Python floats for
+    small arrays, faster than a ufunc call). False sends to the exact check, which also clears a sum that overflowed.
+    """
+    if values.size <= 256:
+        return math.isfinite(sum(values.ravel().tolist()))
+    return math.isfinite(values.sum())
 
 
 def _fields(observations: Any, name: str) -> list[tuple[str, Any]]:
@@ -58,21 +70,36 @@ class FiniteDataCallback(BaseCallback):
     """
     Refuse non-finite data with :class:`NonFiniteDataError`: the observations the training starts from, then at
     every step the rewards, the new observations and the terminal observations of the episodes that just ended.
+    Integer observations (images, indices) cannot hold NaN or inf and are not looked at.
     """
 
     def _on_training_start(self) -> None:
+        space = self.model.observation_space
+        subspaces = space.spaces.values() if isinstance(space, spaces.Dict) else [space]
+        self._float_observations = any(sub.dtype is None or np.dtype(sub.dtype).kind in "fc" for sub in subspaces)
         last_obs = self.model._last_obs  # type: ignore[attr-defined]
         if last_obs is not None:
             check_finite(self.num_timesteps, _fields(last_obs, "observation (from reset)"))
 
     def _on_step(self) -> bool:
-        check_finite(self.num_timesteps, [("reward", self.locals["rewards"]), *_fields(self.locals["new_obs"], "observation")])
-        for env_index in np.flatnonzero(self.locals["dones"]):
-            terminal = self.locals["infos"][env_index].get("terminal_observation")
-            if terminal is not None:
-                if isinstance(terminal, dict):
-                    terminal = {key: np.asarray(value)[None] for key, value in terminal.items()}
-                else:
-                    terminal = np.asarray(terminal)[None]
-                check_finite(self.num_timesteps, _fields(terminal, "terminal observation"), env_offset=int(env_index))
+        # One sum per array on the path every step takes (NaN and inf propagate through a sum): the exact check runs
+        # only after it. Rewards, one per environment, are summed as Python floats, faster than a ufunc call.
+        step = self.locals
+        if not math.isfinite(sum(step["rewards"].tolist())):
+            check_finite(self.num_timesteps, [("reward", step["rewards"])])
+        if not self._float_observations:
+            return True
+        new_obs = step["new_obs"]
+        if isinstance(new_obs, dict) or not _surely_finite(new_obs):
+            check_finite(self.num_timesteps, _fields(new_obs, "observation"))
+        dones = step["dones"]
+        if any(dones.tolist()):
+            for env_index in np.flatnonzero(dones):
+                terminal = step["infos"][env_index].get("terminal_observation")
+                if terminal is not None:
+                    if isinstance(terminal, dict):
+                        terminal = {key: np.asarray(value)[None] for key, value in terminal.items()}
+                    else:
+                        terminal = np.asarray(terminal)[None]
+                    check_finite(self.num_timesteps, _fields(terminal, "terminal observation"), env_offset=int(env_index))
         return True

@@ -12,7 +12,8 @@ from typing import Any
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 
-def _got(value: Any) -> str:
+def got(value: Any) -> str:
+    """``got <value>`` for an error message, with a hint when a number came as a string (as YAML gives ``1e-3``)."""
     if isinstance(value, str):
         try:
             float(value)
@@ -30,7 +31,7 @@ def check_int(name: str, value: Any, minimum: int = 1, allowed: tuple[int, ...] 
     if isinstance(value, numbers.Integral) and not isinstance(value, bool) and (int(value) >= minimum or value in allowed):
         return
     accepted = f"an integer >= {minimum}" + "".join(f" or {special}" for special in allowed)
-    raise ValueError(f"{name} must be {accepted}, {_got(value)}")
+    raise ValueError(f"{name} must be {accepted}, {got(value)}")
 
 
 def check_float(
@@ -58,7 +59,7 @@ def check_float(
         accepted = f"a finite number {'>' if low_open else '>='} {low:g}"
     else:
         accepted = f"a number in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
-    raise ValueError(f"{name} must be {accepted}{' or None' if allow_none else ''}, {_got(value)}")
+    raise ValueError(f"{name} must be {accepted}{' or None' if allow_none else ''}, {got(value)}")
 
 
 def check_learning_rate(value: Any) -> None:
@@ -77,7 +78,7 @@ def check_train_freq(value: Any) -> None:
         if isinstance(unit, TrainFrequencyUnit):
             unit = unit.value
         if unit not in units:
-            raise ValueError(f"train_freq's unit must be one of {units}, {_got(unit)}")
+            raise ValueError(f"train_freq's unit must be one of {units}, {got(unit)}")
         check_int("train_freq's frequency", frequency)
         return
     check_int("train_freq", value)
@@ -109,7 +110,7 @@ def check_off_policy_arguments(
     check_int("buffer_size", buffer_size)
     check_int("learning_starts", learning_starts, minimum=0)
     check_int("batch_size", batch_size)
-    check_float("tau", tau, low=0.0, high=1.0, low_open=True)
+    check_float("tau", tau, low=0.0, high=1.0)
     check_float("gamma", gamma, low=0.0, high=1.0)
     check_train_freq(train_freq)
     check_int("gradient_steps", gradient_steps, minimum=0, allowed=(-1,))

@@ -1,10 +1,14 @@
 """Double DQN: Stable-Baselines3's DQN with the double-Q learning target."""
 
+from typing import Any
+
 import numpy as np
 import torch as th
 from stable_baselines3 import DQN
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.dqn.policies import DQNPolicy
 from torch.nn import functional as F
 
 from sb3_bdqn.common.callbacks import install_callbacks
@@ -23,30 +27,90 @@ class DDQN(CheckedLoadMixin, DQN):
     target network evaluates it,
     ``y = r + (1 - done) * discount * Q_target(s', argmax_a' Q_online(s', a'))``,
     instead of DQN's ``r + (1 - done) * discount * max_a' Q_target(s', a')``.
-    See :class:`stable_baselines3.DQN` for the parameters; the numeric ones are checked when the model is built.
+    See :class:`stable_baselines3.DQN` for the parameters, which have DQN's defaults; the numeric ones are checked
+    before anything is built.
     """
 
-    def _setup_model(self) -> None:
+    def __init__(
+        self,
+        policy: str | type[DQNPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 32,
+        tau: float = 1.0,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 4,
+        gradient_steps: int = 1,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        target_update_interval: int = 10000,
+        exploration_fraction: float = 0.1,
+        exploration_initial_eps: float = 1.0,
+        exploration_final_eps: float = 0.05,
+        max_grad_norm: float = 10,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
         check_off_policy_arguments(
-            self.learning_rate,
-            self.buffer_size,
-            self.learning_starts,
-            self.batch_size,
-            self.tau,
-            self.gamma,
-            self.train_freq,
-            self.gradient_steps,
-            self.n_steps,
-            self.target_update_interval,
-            self.max_grad_norm,
-            self._stats_window_size,
-            self.verbose,
-            self.seed,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            n_steps,
+            target_update_interval,
+            max_grad_norm,
+            stats_window_size,
+            verbose,
+            seed,
             max_grad_norm_optional=False,
         )
-        for name in ("exploration_fraction", "exploration_initial_eps", "exploration_final_eps"):
-            check_float(name, getattr(self, name), low=0.0, high=1.0)
-        super()._setup_model()
+        for name, value in (
+            ("exploration_fraction", exploration_fraction),
+            ("exploration_initial_eps", exploration_initial_eps),
+            ("exploration_final_eps", exploration_final_eps),
+        ):
+            check_float(name, value, low=0.0, high=1.0)
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            replay_buffer_class,
+            replay_buffer_kwargs,
+            optimize_memory_usage,
+            n_steps,
+            target_update_interval,
+            exploration_fraction,
+            exploration_initial_eps,
+            exploration_final_eps,
+            max_grad_norm,
+            stats_window_size,
+            tensorboard_log,
+            policy_kwargs,
+            verbose,
+            seed,
+            device,
+            _init_setup_model,
+        )
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         """Install the non-finite data check before the user's callbacks."""
