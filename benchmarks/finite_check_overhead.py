@@ -14,6 +14,7 @@ import argparse
 import statistics
 import time
 from collections.abc import Callable
+from typing import Any
 from unittest import mock
 
 import gymnasium as gym
@@ -57,7 +58,7 @@ class Unchecked(FiniteDataCallback):
         return True
 
 
-ACTING_ONLY = dict(learning_starts=0, gradient_steps=0, buffer_size=10_000)
+ACTING_ONLY: dict[str, Any] = dict(learning_starts=0, gradient_steps=0, buffer_size=10_000)
 CASES: dict[str, Callable[[], BaseAlgorithm]] = {
     "cartpole-bdqn": lambda: BDQN("MlpPolicy", "CartPole-v1", **ACTING_ONLY),
     "cartpole-su": lambda: SU("MlpPolicy", "CartPole-v1", **ACTING_ONLY),
