@@ -160,22 +160,7 @@ class BDQN(CheckedLoadMixin, OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        check_off_policy_arguments(
-            learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau,
-            gamma,
-            train_freq,
-            gradient_steps,
-            n_steps,
-            target_update_interval,
-            max_grad_norm,
-            stats_window_size,
-            verbose,
-            seed,
-        )
+        check_off_policy_arguments(locals())
         for name, value in (
             ("sample_interval", sample_interval),
             ("posterior_update_interval", posterior_update_interval),

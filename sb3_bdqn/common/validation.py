@@ -7,6 +7,7 @@ otherwise fail far from its cause.
 
 import math
 import numbers
+from collections.abc import Mapping
 from typing import Any
 
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
@@ -84,40 +85,25 @@ def check_train_freq(value: Any) -> None:
     check_int("train_freq", value)
 
 
-def check_off_policy_arguments(
-    learning_rate: Any,
-    buffer_size: Any,
-    learning_starts: Any,
-    batch_size: Any,
-    tau: Any,
-    gamma: Any,
-    train_freq: Any,
-    gradient_steps: Any,
-    n_steps: Any,
-    target_update_interval: Any,
-    max_grad_norm: Any,
-    stats_window_size: Any,
-    verbose: Any,
-    seed: Any,
-    max_grad_norm_optional: bool = True,
-) -> None:
+def check_off_policy_arguments(arguments: Mapping[str, Any], max_grad_norm_optional: bool = True) -> None:
     """
     The numeric arguments that BDQN, SU and DDQN share with SB3's DQN, with DQN's meanings.
 
+    :param arguments: the constructor's arguments by name (its ``locals()``)
     :param max_grad_norm_optional: whether ``max_grad_norm=None`` (no clipping) is accepted (not by DQN's ``train``)
     """
-    check_learning_rate(learning_rate)
-    check_int("buffer_size", buffer_size)
-    check_int("learning_starts", learning_starts, minimum=0)
-    check_int("batch_size", batch_size)
-    check_float("tau", tau, low=0.0, high=1.0)
-    check_float("gamma", gamma, low=0.0, high=1.0)
-    check_train_freq(train_freq)
-    check_int("gradient_steps", gradient_steps, minimum=0, allowed=(-1,))
-    check_int("n_steps", n_steps)
-    check_int("target_update_interval", target_update_interval)
-    check_float("max_grad_norm", max_grad_norm, low=0.0, low_open=True, allow_none=max_grad_norm_optional)
-    check_int("stats_window_size", stats_window_size)
-    check_int("verbose", verbose, minimum=0)
-    if seed is not None:
-        check_int("seed", seed, minimum=0)
+    check_learning_rate(arguments["learning_rate"])
+    check_int("buffer_size", arguments["buffer_size"])
+    check_int("learning_starts", arguments["learning_starts"], minimum=0)
+    check_int("batch_size", arguments["batch_size"])
+    check_float("tau", arguments["tau"], low=0.0, high=1.0)
+    check_float("gamma", arguments["gamma"], low=0.0, high=1.0)
+    check_train_freq(arguments["train_freq"])
+    check_int("gradient_steps", arguments["gradient_steps"], minimum=0, allowed=(-1,))
+    check_int("n_steps", arguments["n_steps"])
+    check_int("target_update_interval", arguments["target_update_interval"])
+    check_float("max_grad_norm", arguments["max_grad_norm"], low=0.0, low_open=True, allow_none=max_grad_norm_optional)
+    check_int("stats_window_size", arguments["stats_window_size"])
+    check_int("verbose", arguments["verbose"], minimum=0)
+    if arguments["seed"] is not None:
+        check_int("seed", arguments["seed"], minimum=0)

@@ -60,23 +60,7 @@ class DDQN(CheckedLoadMixin, DQN):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        check_off_policy_arguments(
-            learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau,
-            gamma,
-            train_freq,
-            gradient_steps,
-            n_steps,
-            target_update_interval,
-            max_grad_norm,
-            stats_window_size,
-            verbose,
-            seed,
-            max_grad_norm_optional=False,
-        )
+        check_off_policy_arguments(locals(), max_grad_norm_optional=False)
         for name, value in (
             ("exploration_fraction", exploration_fraction),
             ("exploration_initial_eps", exploration_initial_eps),

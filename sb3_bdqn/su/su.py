@@ -347,22 +347,7 @@ class SU(CheckedLoadMixin, OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        check_off_policy_arguments(
-            learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau,
-            gamma,
-            train_freq,
-            gradient_steps,
-            n_steps,
-            target_update_interval,
-            max_grad_norm,
-            stats_window_size,
-            verbose,
-            seed,
-        )
+        check_off_policy_arguments(locals())
         check_int("n_policy_samples", n_policy_samples)
         if sample_interval is not None:
             check_int("sample_interval", sample_interval)

@@ -1,0 +1,215 @@
+"""
+Atari 100k: the final models' evaluation and the report against the published agents.
+
+    python benchmarks/atari100k.py evaluate OUT [--episodes 100] [--device cuda]   # every finished run of OUT
+    python benchmarks/atari100k.py report OUT [OUT ...]              # per-game table and human-normalised aggregates
+
+``evaluate`` plays each final model (the zoo's ``<ENV>.zip`` in ``OUT/logs/<algo>/<run>/``) for ``--episodes`` whole
+games, greedily (``deterministic=True``: DQN without epsilon, BDQN on its posterior mean, SU on ``psi^T w``), through
+the training wrappers (SB3's ``make_atari_env`` and 4 stacked frames); the score of an episode is the game's, as SB3's
+Monitor records it under the wrappers: unclipped, over all lives. Scores go to ``OUT/final_eval.csv``, one row per
+run (a rerun skips the runs already there, so models can be evaluated as their runs finish).
+
+``report`` prints, per game, each algorithm's mean and per-seed scores beside the published random, human, DER,
+DrQ(eps) and SPR means, and the human-normalised IQM, median and mean with 95% stratified-bootstrap CIs (rliable)
+over the games present, for our runs and for the published per-run scores restricted to the same games
+(``benchmarks/results/atari100k/published``: 100 runs per game and agent), plus each run's wall-clock and
+environment steps per second.
+"""
+
+import argparse
+import csv
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+PUBLISHED = Path(__file__).parent / "results" / "atari100k" / "published"
+#: Random and human scores (github.com/eloialonso/iris, results/data/{RANDOM,HUMAN}.json)
+RANDOM_HUMAN = {
+    "Alien": (227.8, 7127.7),
+    "Assault": (222.4, 742.0),
+    "Boxing": (0.1, 12.1),
+    "Breakout": (1.7, 30.5),
+    "Freeway": (0.0, 29.6),
+    "Frostbite": (65.2, 4334.7),
+    "MsPacman": (307.3, 6951.6),
+    "Pong": (-20.7, 14.6),
+    "Qbert": (163.9, 13455.0),
+    "RoadRunner": (11.5, 7845.0),
+}
+PUBLISHED_AGENTS = {"DER": "DER.json", "DrQ(eps)": "DrQ_eps.json", "SPR": "SPR.json"}
+EVAL_COLUMNS = ("algo", "game", "env_id", "seed", "run", "episodes", "mean", "std", "scores", "eval_wall_clock_s")
+
+
+def game_of(env_id: str) -> str:
+    """``AlienNoFrameskip-v4`` -> ``Alien``."""
+    return env_id.split("NoFrameskip")[0]
+
+
+def finished_runs(out: Path) -> list[dict[str, str]]:
+    """The finished runs of a sweep: its ``results.csv`` rows with status ``done``."""
+    with open(out / "results.csv") as file:
+        return [row for row in csv.DictReader(file) if row["status"] == "done"]
+
+
+def run_folder(out: Path, row: dict[str, str]) -> Path:
+    run_dir = Path(row["run_dir"])
+    return run_dir if run_dir.is_dir() else out / "logs" / row["algo"] / run_dir.name
+
+
+def read_final_evals(out: Path) -> dict[tuple[str, str, int], dict[str, str]]:
+    path = out / "final_eval.csv"
+    if not path.exists():
+        return {}
+    with open(path) as file:
+        return {(row["algo"], row["env_id"], int(row["seed"])): row for row in csv.DictReader(file)}
+
+
+def evaluate(out: Path, episodes: int, device: str = "auto") -> None:
+    """Play every finished, not yet evaluated run's final model for ``episodes`` games and append its scores."""
+    from rl_zoo3.utils import ALGOS
+    from stable_baselines3.common.env_util import make_atari_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    from sb3_bdqn.zoo.registration import register_algos
+
+    register_algos()
+
+    done = read_final_evals(out)
+    path = out / "final_eval.csv"
+    for row in finished_runs(out):
+        key = (row["algo"], row["env_id"], int(row["seed"]))
+        if key in done:
+            continue
+        folder = run_folder(out, row)
+        model_path = folder / f"{row['env_id']}.zip"
+        if not model_path.exists():
+            print(f"skipped {key}: no final model at {model_path}")
+            continue
+        # A seed of its own for the evaluation games (the training env used the run's seed)
+        env = VecFrameStack(make_atari_env(row["env_id"], n_envs=1, seed=10**6 + int(row["seed"])), n_stack=4)
+        model = ALGOS[row["algo"]].load(model_path, env=env, device=device, buffer_size=1)
+        start = time.perf_counter()
+        returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
+        scores = [float(score) for score in np.atleast_1d(returns)]
+        elapsed = time.perf_counter() - start
+        new_file = not path.exists()
+        with open(path, "a", newline="") as file:
+            writer = csv.DictWriter(file, fieldnames=EVAL_COLUMNS)
+            if new_file:
+                writer.writeheader()
+            writer.writerow(
+                {
+                    "algo": row["algo"],
+                    "game": game_of(row["env_id"]),
+                    "env_id": row["env_id"],
+                    "seed": row["seed"],
+                    "run": folder.name,
+                    "episodes": len(scores),
+                    "mean": float(np.mean(scores)),
+                    "std": float(np.std(scores)),
+                    "scores": json.dumps(scores),
+                    "eval_wall_clock_s": round(elapsed, 1),
+                }
+            )
+        print(f"{key}: {np.mean(scores):.1f} +/- {np.std(scores):.1f} over {len(scores)} games ({elapsed:.0f} s)")
+        env.close()
+
+
+def human_normalised(scores: np.ndarray, games: Sequence[str]) -> np.ndarray:
+    """(runs, games) raw scores -> human-normalised, (score - random) / (human - random)."""
+    random = np.array([RANDOM_HUMAN[game][0] for game in games])
+    human = np.array([RANDOM_HUMAN[game][1] for game in games])
+    return (scores - random) / (human - random)
+
+
+def aggregates(score_dict: dict[str, np.ndarray], reps: int) -> dict[str, dict[str, tuple[float, float, float]]]:
+    """IQM, median and mean of each (runs, games) matrix with rliable's 95% stratified-bootstrap CIs."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    def aggregate(scores: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_median(scores), metrics.aggregate_mean(scores)])
+
+    points, intervals = rly.get_interval_estimates(score_dict, aggregate, reps=reps, random_state=np.random.RandomState(0))
+    return {
+        name: {
+            metric: (float(points[name][index]), float(intervals[name][0, index]), float(intervals[name][1, index]))
+            for index, metric in enumerate(("IQM", "median", "mean"))
+        }
+        for name in score_dict
+    }
+
+
+def report(outs: Sequence[Path], reps: int) -> None:
+    evals: dict[tuple[str, str, int], dict[str, str]] = {}
+    runs: dict[tuple[str, str, int], dict[str, str]] = {}
+    for out in outs:
+        evals.update(read_final_evals(out))
+        runs.update({(row["algo"], row["env_id"], int(row["seed"])): row for row in finished_runs(out)})
+    algos = sorted({algo for algo, _, _ in evals})
+    games = sorted({game_of(env_id) for _, env_id, _ in evals})
+    env_ids = {game_of(env_id): env_id for _, env_id, _ in evals}
+    published = {name: json.loads((PUBLISHED / file).read_text()) for name, file in PUBLISHED_AGENTS.items()}
+
+    header = ["game", "random", "human", *PUBLISHED_AGENTS, *(f"{algo} mean (per seed)" for algo in algos)]
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for game in games:
+        cells = [game, f"{RANDOM_HUMAN[game][0]:g}", f"{RANDOM_HUMAN[game][1]:g}"]
+        cells += [f"{np.mean(published[name][game]):.1f}" if game in published[name] else "-" for name in PUBLISHED_AGENTS]
+        for algo in algos:
+            seeds = sorted(seed for a, env_id, seed in evals if a == algo and env_id == env_ids[game])
+            values = [float(evals[algo, env_ids[game], seed]["mean"]) for seed in seeds]
+            cells.append(f"{np.mean(values):.1f} ({', '.join(f'{v:.1f}' for v in values)})" if values else "-")
+        print("| " + " | ".join(cells) + " |")
+
+    score_dict: dict[str, np.ndarray] = {}
+    for algo in algos:
+        seeds = sorted({seed for a, _, seed in evals if a == algo})
+        complete = [s for s in seeds if all((algo, env_ids[game], s) in evals for game in games)]
+        if complete:
+            raw = np.array([[float(evals[algo, env_ids[game], s]["mean"]) for game in games] for s in complete])
+            score_dict[f"{algo} ({len(complete)} seeds)"] = human_normalised(raw, games)
+    for name in PUBLISHED_AGENTS:
+        if all(game in published[name] for game in games):
+            raw = np.array([published[name][game] for game in games]).T  # (runs, games)
+            score_dict[f"{name} (published, {raw.shape[0]} runs)"] = human_normalised(raw, games)
+    print(f"\nHuman-normalised aggregates over {len(games)} games ({', '.join(games)}), 95% stratified-bootstrap CIs:\n")
+    print("| agent | IQM | median | mean |")
+    print("|---|---|---|---|")
+    for name, estimates in aggregates(score_dict, reps).items():
+        print(f"| {name} | " + " | ".join(f"{p:.3f} [{low:.3f}, {high:.3f}]" for p, low, high in estimates.values()) + " |")
+
+    print("\n| algo | game | seed | wall-clock (s, training + its evaluations) | env steps/s | final evaluation (s) |")
+    print("|---|---|---|---|---|---|")
+    for (algo, env_id, seed), row in sorted(runs.items()):
+        steps = float(row["budget"])
+        wall = float(row["wall_clock_s"])
+        evaluation = evals.get((algo, env_id, seed), {}).get("eval_wall_clock_s", "-")
+        print(f"| {algo} | {game_of(env_id)} | {seed} | {wall:.0f} | {steps / wall:.1f} | {evaluation} |")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    evaluate_parser = commands.add_parser("evaluate", help="play the final models of a sweep")
+    evaluate_parser.add_argument("out", type=Path)
+    evaluate_parser.add_argument("--episodes", type=int, default=100)
+    evaluate_parser.add_argument("--device", default="auto", help="torch device of the models (auto: cuda if available)")
+    report_parser = commands.add_parser("report", help="per-game table and aggregates")
+    report_parser.add_argument("outs", type=Path, nargs="+")
+    report_parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    args = parser.parse_args(argv)
+    if args.command == "evaluate":
+        evaluate(args.out, args.episodes, args.device)
+    else:
+        report(args.outs, args.reps)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""The Atari 100k presets (one schedule shared by DQN, BDQN and SU) and benchmarks/atari100k.py's evaluation and report."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+PRESETS = ROOT / "hyperparams" / "atari100k"
+SHARED = (
+    "env_wrapper",
+    "frame_stack",
+    "policy",
+    "n_timesteps",
+    "buffer_size",
+    "optimize_memory_usage",
+    "replay_buffer_class",
+    "learning_starts",
+    "target_update_interval",
+    "train_freq",
+    "gradient_steps",
+    "batch_size",
+    "gamma",
+    "learning_rate",
+    "max_grad_norm",
+)
+
+
+def preset(algo: str) -> dict:
+    return yaml.safe_load((PRESETS / f"{algo}.yml").read_text())["atari"]
+
+
+def optimizer_of(section: dict) -> tuple[str, dict]:
+    """The optimizer class and kwargs of a preset's policy_kwargs string, as the zoo evaluates it."""
+    import torch as th
+
+    kwargs = eval(section["policy_kwargs"], {"th": th, "dict": dict, "sb3_bdqn": __import__("sb3_bdqn")})
+    return kwargs["optimizer_class"].__name__, kwargs["optimizer_kwargs"]
+
+
+def test_the_three_presets_share_one_schedule():
+    sections = {algo: preset(algo) for algo in ("dqn", "bdqn", "su")}
+    for key in SHARED:
+        values = {algo: section.get(key) for algo, section in sections.items()}
+        assert len({json.dumps(value, sort_keys=True) for value in values.values()}) == 1, (key, values)
+    assert len({json.dumps(optimizer_of(section)) for section in sections.values()}) == 1
+    assert sections["dqn"]["n_timesteps"] == 1e5 and sections["dqn"]["buffer_size"] == 100_000
+
+
+def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
+    """300-step runs of the three presets, their final models played for 2 games each, then the report's tables."""
+    out = tmp_path / "sweep"
+    harness = [sys.executable, "-m", "sb3_bdqn.zoo.benchmark", "--algos", "dqn", "bdqn", "su", "--envs", "PongNoFrameskip-v4"]
+    harness += ["--seeds", "0", "-n", "300", "--eval-freq", "300", "--eval-episodes", "1", "--conf-dir", str(PRESETS)]
+    harness += ["--out", str(out), "--jobs", "2", "--bootstrap-reps", "50", "--", "-params", "learning_starts:100"]
+    subprocess.run(harness, check=True, capture_output=True, text=True, timeout=600, cwd=ROOT)
+    script = ROOT / "benchmarks" / "atari100k.py"
+    subprocess.run([sys.executable, str(script), "evaluate", str(out), "--episodes", "2"], check=True, timeout=600)
+    with open(out / "final_eval.csv") as file:
+        rows = {row["algo"]: row for row in csv.DictReader(file)}
+    assert sorted(rows) == ["bdqn", "dqn", "su"]
+    for row in rows.values():
+        scores = json.loads(row["scores"])
+        assert row["game"] == "Pong" and len(scores) == 2 and float(row["mean"]) == pytest.approx(np.mean(scores))
+        # whole games, unclipped: a Pong game ends when one side has 21 points, each point a reward of +-1
+        assert all(-21 <= score <= 21 and score == int(score) and abs(score) >= 1 for score in scores)
+    # a rerun skips the evaluated runs
+    subprocess.run([sys.executable, str(script), "evaluate", str(out), "--episodes", "2"], check=True, timeout=600)
+    with open(out / "final_eval.csv") as file:
+        assert len(list(csv.DictReader(file))) == 3
+    scores = json.loads(rows["dqn"]["scores"])
+    report = subprocess.run(
+        [sys.executable, str(script), "report", str(out), "--reps", "50"], check=True, capture_output=True, text=True
+    ).stdout
+    published = json.loads((ROOT / "benchmarks/results/atari100k/published/SPR.json").read_text())["Pong"]
+    assert "| Pong | -20.7 | 14.6 | " in report and f"{np.mean(published):.1f}" in report
+    normalised = (np.mean(scores) + 20.7) / (14.6 + 20.7)
+    assert f"| dqn (1 seeds) | {normalised:.3f} [" in report
+    assert "| SPR (published, 100 runs) |" in report
