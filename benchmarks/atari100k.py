@@ -5,9 +5,10 @@ Atari 100k: the final models' evaluation and the report against the published ag
     python benchmarks/atari100k.py report OUT [OUT ...]              # per-game table and human-normalised aggregates
 
 ``evaluate`` plays each final model (the zoo's ``<ENV>.zip`` in ``OUT/logs/<algo>/<run>/``) for ``--episodes`` whole
-games, greedily (``deterministic=True``: DQN without epsilon, BDQN on its posterior mean, SU on ``psi^T w``), through
-the training wrappers (SB3's ``make_atari_env`` and 4 stacked frames); the score of an episode is the game's, as SB3's
-Monitor records it under the wrappers: unclipped, over all lives. Scores go to ``OUT/final_eval.csv``, one row per
+games, or as many as end within ``--max-steps`` agent steps (``final_eval.csv`` says how many), greedily
+(``deterministic=True``: DQN without epsilon, BDQN on its posterior mean, SU on ``psi^T w``), through the training
+wrappers (SB3's ``make_atari_env`` and 4 stacked frames); the score of a game is its Monitor's return under the
+wrappers: unclipped, over all lives. Scores go to ``OUT/final_eval.csv``, one row per
 run (a rerun skips the runs already there, so models can be evaluated as their runs finish).
 
 ``report`` prints, per game, each algorithm's mean and per-seed scores beside the published random, human, DER,
@@ -21,8 +22,10 @@ import argparse
 import csv
 import json
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +44,19 @@ RANDOM_HUMAN = {
     "RoadRunner": (11.5, 7845.0),
 }
 PUBLISHED_AGENTS = {"DER": "DER.json", "DrQ(eps)": "DrQ_eps.json", "SPR": "SPR.json"}
-EVAL_COLUMNS = ("algo", "game", "env_id", "seed", "run", "episodes", "mean", "std", "scores", "eval_wall_clock_s")
+EVAL_COLUMNS = (
+    "algo",
+    "game",
+    "env_id",
+    "seed",
+    "run",
+    "episodes",
+    "mean",
+    "std",
+    "scores",
+    "eval_steps",
+    "eval_wall_clock_s",
+)
 
 
 def game_of(env_id: str) -> str:
@@ -68,16 +83,37 @@ def read_final_evals(out: Path) -> dict[tuple[str, str, int], dict[str, str]]:
         return {(row["algo"], row["env_id"], int(row["seed"])): row for row in csv.DictReader(file)}
 
 
-def evaluate(out: Path, episodes: int, device: str = "auto") -> None:
+def play(model: Any, env: Any, episodes: int, max_steps: int) -> tuple[list[float], int]:
+    """
+    Greedy games of ``model`` until ``episodes`` have ended or ``max_steps`` agent steps were taken (a game cut by
+    that budget is not counted); a game's score is its Monitor's return: unclipped, over all lives.
+
+    :return: the scores and the agent steps taken
+    """
+    scores: list[float] = []
+    steps = 0
+    obs = env.reset()
+    while len(scores) < episodes and steps < max_steps:
+        action, _ = model.predict(obs, deterministic=True)
+        obs, _, _, infos = env.step(action)
+        steps += 1
+        if "episode" in infos[0]:
+            scores.append(float(infos[0]["episode"]["r"]))
+    return scores, steps
+
+
+def evaluate(out: Path, episodes: int, max_steps: int, device: str = "auto") -> None:
     """Play every finished, not yet evaluated run's final model for ``episodes`` games and append its scores."""
+    import ale_py
+    import gymnasium as gym
     from rl_zoo3.utils import ALGOS
     from stable_baselines3.common.env_util import make_atari_env
-    from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import VecFrameStack
 
     from sb3_bdqn.zoo.registration import register_algos
 
     register_algos()
+    gym.register_envs(ale_py)
 
     done = read_final_evals(out)
     path = out / "final_eval.csv"
@@ -94,8 +130,7 @@ def evaluate(out: Path, episodes: int, device: str = "auto") -> None:
         env = VecFrameStack(make_atari_env(row["env_id"], n_envs=1, seed=10**6 + int(row["seed"])), n_stack=4)
         model = ALGOS[row["algo"]].load(model_path, env=env, device=device, buffer_size=1)
         start = time.perf_counter()
-        returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
-        scores = [float(score) for score in np.atleast_1d(returns)]
+        scores, steps = play(model, env, episodes, max_steps)
         elapsed = time.perf_counter() - start
         new_file = not path.exists()
         with open(path, "a", newline="") as file:
@@ -113,10 +148,13 @@ def evaluate(out: Path, episodes: int, device: str = "auto") -> None:
                     "mean": float(np.mean(scores)),
                     "std": float(np.std(scores)),
                     "scores": json.dumps(scores),
+                    "eval_steps": steps,
                     "eval_wall_clock_s": round(elapsed, 1),
                 }
             )
-        print(f"{key}: {np.mean(scores):.1f} +/- {np.std(scores):.1f} over {len(scores)} games ({elapsed:.0f} s)")
+        print(
+            f"{key}: {np.mean(scores):.1f} +/- {np.std(scores):.1f} over {len(scores)} games, {steps} steps ({elapsed:.0f} s)"
+        )
         env.close()
 
 
@@ -146,6 +184,8 @@ def aggregates(score_dict: dict[str, np.ndarray], reps: int) -> dict[str, dict[s
 
 
 def report(outs: Sequence[Path], reps: int) -> None:
+    # rliable seeds its bootstrap with a RandomState, which arch (its bootstrap library) warns about
+    warnings.filterwarnings("ignore", category=FutureWarning, module="arch")
     evals: dict[tuple[str, str, int], dict[str, str]] = {}
     runs: dict[tuple[str, str, int], dict[str, str]] = {}
     for out in outs:
@@ -185,13 +225,25 @@ def report(outs: Sequence[Path], reps: int) -> None:
     for name, estimates in aggregates(score_dict, reps).items():
         print(f"| {name} | " + " | ".join(f"{p:.3f} [{low:.3f}, {high:.3f}]" for p, low, high in estimates.values()) + " |")
 
-    print("\n| algo | game | seed | wall-clock (s, training + its evaluations) | env steps/s | final evaluation (s) |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "\n| algo | game | seed | final evaluation: mean [95% CI of the mean], games | training wall-clock (s, with its "
+        "evaluations) | training env steps/s | final evaluation (s) |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for (algo, env_id, seed), row in sorted(runs.items()):
-        steps = float(row["budget"])
         wall = float(row["wall_clock_s"])
-        evaluation = evals.get((algo, env_id, seed), {}).get("eval_wall_clock_s", "-")
-        print(f"| {algo} | {game_of(env_id)} | {seed} | {wall:.0f} | {steps / wall:.1f} | {evaluation} |")
+        final = evals.get((algo, env_id, seed))
+        if final is None:
+            summary, evaluation = "-", "-"
+        else:
+            scores = np.array(json.loads(final["scores"]))
+            half = 1.96 * scores.std(ddof=1) / np.sqrt(len(scores)) if len(scores) > 1 else float("nan")
+            summary = f"{scores.mean():.1f} [{scores.mean() - half:.1f}, {scores.mean() + half:.1f}], {len(scores)}"
+            evaluation = final["eval_wall_clock_s"]
+        print(
+            f"| {algo} | {game_of(env_id)} | {seed} | {summary} | {wall:.0f} | {float(row['budget']) / wall:.1f} | "
+            f"{evaluation} |"
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -200,13 +252,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     evaluate_parser = commands.add_parser("evaluate", help="play the final models of a sweep")
     evaluate_parser.add_argument("out", type=Path)
     evaluate_parser.add_argument("--episodes", type=int, default=100)
+    evaluate_parser.add_argument(
+        "--max-steps", type=int, default=270_000, help="agent steps per run at most (10 games of ALE's longest)"
+    )
     evaluate_parser.add_argument("--device", default="auto", help="torch device of the models (auto: cuda if available)")
     report_parser = commands.add_parser("report", help="per-game table and aggregates")
     report_parser.add_argument("outs", type=Path, nargs="+")
     report_parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
     args = parser.parse_args(argv)
     if args.command == "evaluate":
-        evaluate(args.out, args.episodes, args.device)
+        evaluate(args.out, args.episodes, args.max_steps, args.device)
     else:
         report(args.outs, args.reps)
 

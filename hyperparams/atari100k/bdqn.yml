@@ -45,3 +45,8 @@ atari:
   noise_variance: 'auto'
   loss: huber
   loss_weights: mean
+  # The authors' code: draws from 0.001 Cov. With 18 actions of nearly equal value (action gaps ~0.02 against a
+  # Thompson spread as large), draws from Cov itself act almost uniformly at random through the 100k steps. RoadRunner
+  # (tuning seed 100, 100 greedy games of the final model): 217 (12 games in the evaluation's step budget) with
+  # Cov, 1,970 with 0.01 Cov, 2,624 with 0.001 Cov; DQN 0 (docs/results/atari100k.md).
+  covariance_scale: 0.001
