@@ -65,14 +65,26 @@ def game_of(env_id: str) -> str:
 
 
 def finished_runs(out: Path) -> list[dict[str, str]]:
-    """The finished runs of a sweep: its ``results.csv`` rows with status ``done``."""
-    with open(out / "results.csv") as file:
-        return [row for row in csv.DictReader(file) if row["status"] == "done"]
-
-
-def run_folder(out: Path, row: dict[str, str]) -> Path:
-    run_dir = Path(row["run_dir"])
-    return run_dir if run_dir.is_dir() else out / "logs" / row["algo"] / run_dir.name
+    """
+    The finished runs of a sweep, from the markers (``result.json``) the harness leaves in ``OUT/logs/<algo>/<run>/``
+    as each run finishes: algo, env id, seed and budget from the run's command, its wall-clock and folder.
+    """
+    runs = []
+    for marker in sorted(out.glob("logs/*/*/result.json")):
+        result = json.loads(marker.read_text())
+        command = result["command"]
+        value = {flag: command[command.index(flag) + 1] for flag in ("--algo", "--env", "--seed", "-n")}
+        runs.append(
+            {
+                "algo": value["--algo"],
+                "env_id": value["--env"],
+                "seed": value["--seed"],
+                "budget": value["-n"],
+                "wall_clock_s": str(result["wall_clock_s"]),
+                "run_dir": str(marker.parent),
+            }
+        )
+    return runs
 
 
 def read_final_evals(out: Path) -> dict[tuple[str, str, int], dict[str, str]]:
@@ -121,7 +133,7 @@ def evaluate(out: Path, episodes: int, max_steps: int, device: str = "auto") -> 
         key = (row["algo"], row["env_id"], int(row["seed"]))
         if key in done:
             continue
-        folder = run_folder(out, row)
+        folder = Path(row["run_dir"])
         model_path = folder / f"{row['env_id']}.zip"
         if not model_path.exists():
             print(f"skipped {key}: no final model at {model_path}")
