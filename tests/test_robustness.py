@@ -325,10 +325,13 @@ def test_su_predict_acts_on_each_rows_own_draw():
 
 def test_predict_uses_the_draws_of_learn():
     """predict on n_envs rows acts on the draws learn acts on, row i on environment i's."""
-    model = BDQN("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2), **SMALL[BDQN])
+    model = BDQN("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2), seed=0, **SMALL[BDQN])
     model.learn(100)
+    head = model.policy.blr_head
+    head.thompson_weights[1] = -head.thompson_weights[0]  # env 1's draw prefers the other action everywhere
     obs = model.get_env().reset()
     with th.no_grad():
         features = model.feature_net(model.policy.obs_to_tensor(obs)[0])
     expected = [int((features[i] @ model.policy.blr_head.thompson_weights[i].T).argmax()) for i in range(2)]
+    assert expected[0] != expected[1]  # so that acting on env 0's draw for both rows would fail
     assert model.predict(obs, deterministic=False)[0].tolist() == expected
