@@ -3,6 +3,7 @@ Atari 100k: the final models' evaluation and the report against the published ag
 
     python benchmarks/atari100k.py evaluate OUT [--episodes 100] [--device cuda]   # every finished run of OUT
     python benchmarks/atari100k.py report OUT [OUT ...]              # per-game table and human-normalised aggregates
+    python benchmarks/atari100k.py curves OUT --output curves.png    # learning curves of the training games
 
 ``evaluate`` plays each final model (the zoo's ``<ENV>.zip`` in ``OUT/logs/<algo>/<run>/``) for ``--episodes`` whole
 games, or as many as end within ``--max-steps`` agent steps (``final_eval.csv`` says how many), greedily
@@ -16,6 +17,10 @@ DrQ(eps) and SPR means, and the human-normalised IQM, median and mean with 95% s
 over the games present, for our runs and for the published per-run scores restricted to the same games
 (``benchmarks/results/atari100k/published``: 100 runs per game and agent), plus each run's wall-clock and
 environment steps per second.
+
+``curves`` draws, per game, each run's training-game scores (the Monitor's, as rl-zoo3's ``plot_train`` reads them:
+unclipped, whole games, Thompson or epsilon-greedy play) against agent steps, as a rolling mean over ``--window``
+games.
 """
 
 import argparse
@@ -57,6 +62,10 @@ EVAL_COLUMNS = (
     "eval_steps",
     "eval_wall_clock_s",
 )
+
+
+#: AtariWrapper's frame skip in every preset of hyperparams/atari100k
+FRAME_SKIP = 4
 
 
 def game_of(env_id: str) -> str:
@@ -258,6 +267,41 @@ def report(outs: Sequence[Path], reps: int) -> None:
         )
 
 
+def curves(out: Path, output: Path, window: int) -> None:
+    """Learning curves of every finished run of ``out``, one panel per game, saved to ``output``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from stable_baselines3.common.monitor import load_results
+    from stable_baselines3.common.results_plotter import X_TIMESTEPS, ts2xy, window_func
+
+    runs = finished_runs(out)
+    games = sorted({game_of(run["env_id"]) for run in runs})
+    algos = sorted({run["algo"] for run in runs})
+    columns = min(4, len(games))
+    rows = -(-len(games) // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(4 * columns, 3 * rows), squeeze=False)
+    colours = {algo: f"C{index}" for index, algo in enumerate(algos)}
+    for axis, game in zip(axes.flat, games, strict=False):
+        for run in (run for run in runs if game_of(run["env_id"]) == game):
+            frames, y = ts2xy(load_results(run["run_dir"]), X_TIMESTEPS)
+            # The Monitor sits under the frame skip: it counts frames
+            x = frames / FRAME_SKIP
+            if len(x) >= window:
+                x, y = window_func(x, y, window, np.mean)
+            axis.plot(x, y, color=colours[run["algo"]], label=f"{run['algo']} seed {run['seed']}", linewidth=1)
+        axis.set_title(game)
+        axis.set_xlabel("agent steps")
+        axis.legend(fontsize=7)
+    for axis in list(axes.flat)[len(games) :]:
+        axis.axis("off")
+    axes[0][0].set_ylabel(f"game score (rolling mean of {window})")
+    figure.tight_layout()
+    figure.savefig(output, dpi=110)
+    print(f"{output}: {len(runs)} runs, {len(games)} games")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -271,9 +315,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     report_parser = commands.add_parser("report", help="per-game table and aggregates")
     report_parser.add_argument("outs", type=Path, nargs="+")
     report_parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    curves_parser = commands.add_parser("curves", help="learning curves of the training games")
+    curves_parser.add_argument("out", type=Path)
+    curves_parser.add_argument("--output", type=Path, required=True, help="image file")
+    curves_parser.add_argument("--window", type=int, default=10, help="games per rolling mean")
     args = parser.parse_args(argv)
     if args.command == "evaluate":
         evaluate(args.out, args.episodes, args.max_steps, args.device)
+    elif args.command == "curves":
+        curves(args.out, args.output, args.window)
     else:
         report(args.outs, args.reps)
 

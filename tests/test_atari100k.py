@@ -82,3 +82,8 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
     normalised = (np.mean(scores) + 20.7) / (14.6 + 20.7)
     assert f"| dqn (1 seeds) | {normalised:.3f} [" in report
     assert "| SPR (published, 100 runs) |" in report
+    figure = tmp_path / "curves.png"
+    curves = subprocess.run(
+        [sys.executable, str(script), "curves", str(out), "--output", str(figure)], check=True, capture_output=True, text=True
+    ).stdout
+    assert f"{figure}: 3 runs, 1 games" in curves and figure.read_bytes().startswith(b"\x89PNG")
