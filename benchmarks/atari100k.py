@@ -19,8 +19,8 @@ over the games present, for our runs and for the published per-run scores restri
 environment steps per second.
 
 ``curves`` draws, per game, each run's training-game scores (the Monitor's, as rl-zoo3's ``plot_train`` reads them:
-unclipped, whole games, Thompson or epsilon-greedy play) against agent steps, as a rolling mean over ``--window``
-games.
+unclipped, whole games, Thompson or epsilon-greedy play) against the Monitor's frames / 4 (the agent steps, plus the
+frames of the resets' no-ops and FIRE presses), as a rolling mean over ``--window`` games.
 """
 
 import argparse
@@ -286,13 +286,13 @@ def curves(out: Path, output: Path, window: int) -> None:
     for axis, game in zip(axes.flat, games, strict=False):
         for run in (run for run in runs if game_of(run["env_id"]) == game):
             frames, y = ts2xy(load_results(run["run_dir"]), X_TIMESTEPS)
-            # The Monitor sits under the frame skip: it counts frames
+            # The Monitor sits under the frame skip: it counts frames, the reset's no-ops and FIRE presses included
             x = frames / FRAME_SKIP
             if len(x) >= window:
                 x, y = window_func(x, y, window, np.mean)
             axis.plot(x, y, color=colours[run["algo"]], label=f"{run['algo']} seed {run['seed']}", linewidth=1)
         axis.set_title(game)
-        axis.set_xlabel("agent steps")
+        axis.set_xlabel("frames / 4")
         axis.legend(fontsize=7)
     for axis in list(axes.flat)[len(games) :]:
         axis.axis("off")
