@@ -24,7 +24,7 @@ The peer needs jax (a separate venv, CPU wheels from PyPI)::
 
 HyperAgent needs its own venv and source tree (its pinned stack predates Python 3.11; these versions run it)::
 
-    git clone https://github.com/szrlee/HyperAgent && python -m venv ha-venv && ha-venv/bin/pip install torch==2.13.0 \
+    git clone https://github.com/szrlee/HyperAgent && python -m venv ha-venv && ha-venv/bin/pip install torch==2.13.0 \\
         "gym==0.23.1" "numpy<2" tensorboard cloudpickle tqdm numba h5py opencv-python-headless
     HYPERAGENT_PYTHON=ha-venv/bin/python HYPERAGENT_SRC=HyperAgent peers-venv/bin/python benchmarks/deep_sea_peers.py \
         run OUT --agents hyperagent --sizes 10 20 30 40 50 --seeds 0 1 2

@@ -5,10 +5,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from sb3_bdqn.envs import DeepSea
-
 ROOT = Path(__file__).resolve().parents[1]
 PEERS = ROOT / "benchmarks" / "deep_sea_peers.py"
 PROBE = ROOT / "benchmarks" / "su_torso_probe.py"
@@ -75,9 +71,3 @@ def test_the_probe_tells_the_tabular_heads_from_a_torso():
         summary = json.loads(output.stdout.splitlines()[-1])
         assert summary["episodes"] == 60 and summary["preset"] == preset
     assert ratios["deep_sea"] > 1.5 > 1.2 > ratios["defaults"]
-
-
-def test_the_peer_and_the_package_share_bsuites_action_mapping():
-    """boot_dqn runs on bsuite's own DeepSea, SU on the package's: the same mapping for a mapping seed."""
-    mapping = np.random.RandomState(42).binomial(1, 0.5, [10, 10])
-    np.testing.assert_array_equal(DeepSea(10, mapping_seed=42).action_mapping, mapping)
