@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_bdqn import BDQN
 from sb3_bdqn.bdqn import CnnPolicy, MlpPolicy, MultiInputPolicy
-from sb3_bdqn.bdqn.policies import BDQNPolicy
+from sb3_bdqn.bdqn.policies import BDQNPolicy, BLRQNetwork
 from sb3_bdqn.common import blr
 
 SMALL = dict(
@@ -536,6 +536,9 @@ def test_policy_save_load(tmp_path):
         (dict(loss_weights="max"), "loss_weights"),
         (dict(loss="l1"), "loss"),
         (dict(policy_kwargs=dict(net_arch=[16, 0])), "feature size"),
+        (dict(policy_kwargs=dict(prior_scale=-1.0)), "prior_scale"),
+        (dict(policy_kwargs=dict(prior_scale=float("nan"))), "prior_scale"),
+        (dict(policy_kwargs=dict(prior_scale=1.0, net_arch=[])), "prior_scale.*parameters"),
     ],
 )
 def test_bad_input(kwargs, match):
@@ -669,3 +672,59 @@ def test_user_optimizer_kwargs_are_kept():
     model = BDQN("MlpPolicy", "CartPole-v1", policy_kwargs=dict(optimizer_kwargs=dict(alpha=0.9)))
     assert isinstance(model.policy.optimizer, th.optim.RMSprop)
     assert model.policy.optimizer.defaults["alpha"] == 0.9
+
+
+def prior_model(**kwargs) -> BDQN:
+    return small_model(seed=0, policy_kwargs=dict(net_arch=[16], optimizer_class=th.optim.Adam, prior_scale=2.0), **kwargs)
+
+
+def test_prior_torso_is_fixed_independent_and_added_to_the_features():
+    model = prior_model()
+    torso = model.feature_net
+    assert torso.prior_mlp is not None and torso.prior_extractor is not None
+    # independently initialised: the prior is not a copy of the trained layers
+    assert not th.equal(torso.prior_mlp[0].weight, torso.mlp[0].weight)
+    prior_state = deepcopy(torso.prior_mlp.state_dict())
+    model.learn(400)
+    for key, value in torso.prior_mlp.state_dict().items():
+        assert th.equal(value, prior_state[key]), key
+    # the optimizer holds the trained part only, and the target torso has the same prior
+    optimized = {id(parameter) for group in model.policy.optimizer.param_groups for parameter in group["params"]}
+    assert optimized == {id(parameter) for parameter in torso.mlp.parameters()}
+    target = model.feature_net_target.prior_mlp
+    assert target is not None
+    for key, value in target.state_dict().items():
+        assert th.equal(value, prior_state[key]), key
+    obs = th.as_tensor(np.random.default_rng(0).normal(size=(5, 4)), dtype=th.float32)
+    with th.no_grad():
+        trained = torso.mlp(torso.extract_features(obs, torso.features_extractor))
+        prior = torso.prior_mlp(torso.extract_features(obs, torso.prior_extractor))
+        th.testing.assert_close(torso(obs), trained + 2.0 * prior)
+
+
+def test_prior_torso_survives_save_load(tmp_path):
+    model = prior_model()
+    model.learn(200)
+    model.save(tmp_path / "prior.zip")
+    loaded = BDQN.load(tmp_path / "prior.zip")
+    assert loaded.feature_net.prior_scale == 2.0
+    obs = th.as_tensor(np.random.default_rng(1).normal(size=(7, 4)), dtype=th.float32)
+    with th.no_grad():
+        assert th.equal(loaded.feature_net(obs), model.feature_net(obs))
+    loaded_parameters = [p for group in loaded.policy.optimizer.param_groups for p in group["params"]]
+    assert all(parameter.requires_grad for parameter in loaded_parameters)
+    assert not any(parameter.requires_grad for parameter in loaded.feature_net.prior_mlp.parameters())  # type: ignore[union-attr]
+    model.policy.q_net.save(tmp_path / "q_net.pth")
+    q_net = BLRQNetwork.load(tmp_path / "q_net.pth")
+    with th.no_grad():
+        assert th.equal(q_net(obs), model.policy.q_net(obs))
+
+
+def test_prior_torso_on_images_stays_in_eval_mode():
+    env = FakeImageEnv(screen_height=40, screen_width=40, n_channels=1, discrete=True)
+    model = BDQN("CnnPolicy", env, learning_starts=10, buffer_size=100, policy_kwargs=dict(prior_scale=1.0), seed=0)
+    torso = model.feature_net
+    assert torso.prior_extractor is not None and isinstance(torso.prior_extractor, NatureCNN)
+    assert not th.equal(torso.prior_extractor.cnn[0].weight, torso.features_extractor.cnn[0].weight)
+    model.policy.set_training_mode(True)
+    assert torso.training and not torso.prior_extractor.training

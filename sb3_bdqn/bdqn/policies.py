@@ -1,3 +1,4 @@
+import copy
 from typing import Any, Literal
 
 import torch as th
@@ -23,6 +24,11 @@ class FeatureNetwork(BasePolicy):
     It is DQN's Q-network without its last linear layer, so ``phi`` has ``net_arch[-1]`` dimensions
     (``features_dim`` of the extractor when ``net_arch`` is empty).
 
+    With ``prior_scale > 0`` the features are ``phi(x) = phi_trained(x) + prior_scale * phi_prior(x)``, where
+    ``phi_prior`` is a second torso of the same architecture, initialised independently and never trained (a
+    randomized prior function, Osband et al. 2018, placed on the BLR features): the fixed part keeps states that the
+    trained part maps together apart, so the posterior stays uncertain about states it has not seen.
+
     :param observation_space: Observation space
     :param action_space: Action space
     :param features_extractor: Features extractor
@@ -30,6 +36,7 @@ class FeatureNetwork(BasePolicy):
     :param net_arch: Hidden layer sizes after the extractor; the last one is the BLR feature dim d
     :param activation_fn: Activation function (also applied after the last layer)
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
+    :param prior_scale: Scale of the fixed random prior torso added to phi (0: none)
     """
 
     action_space: spaces.Discrete
@@ -43,6 +50,7 @@ class FeatureNetwork(BasePolicy):
         net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
+        prior_scale: float = 0.0,
     ) -> None:
         super().__init__(
             observation_space,
@@ -63,13 +71,43 @@ class FeatureNetwork(BasePolicy):
         layers = create_mlp(features_dim, net_arch[-1], net_arch[:-1], activation_fn) if net_arch else []
         # create_mlp ends on a bare Linear: phi is that layer's activation, like DQN's penultimate layer.
         self.mlp = nn.Sequential(*layers, activation_fn()) if net_arch else nn.Identity()
+        if not prior_scale >= 0.0:
+            raise ValueError(f"prior_scale must be a number >= 0 (0 turns the prior torso off), got {prior_scale}")
+        self.prior_scale = float(prior_scale)
+        self.prior_extractor: BaseFeaturesExtractor | None = None
+        self.prior_mlp: nn.Module | None = None
+        if self.prior_scale > 0:
+            if not net_arch and not list(features_extractor.parameters()):
+                raise ValueError(
+                    "prior_scale > 0 needs a torso with parameters (a non-empty net_arch or a features extractor with "
+                    "layers): a parameter-free torso has no random prior to draw"
+                )
+            # Same architecture, fresh initial weights (layers without reset_parameters keep the copied ones).
+            self.prior_extractor = copy.deepcopy(features_extractor)
+            self.prior_mlp = copy.deepcopy(self.mlp)
+            for module in [*self.prior_extractor.modules(), *self.prior_mlp.modules()]:
+                if hasattr(module, "reset_parameters"):
+                    module.reset_parameters()  # type: ignore[operator]
+            self.prior_extractor.requires_grad_(False)
+            self.prior_mlp.requires_grad_(False)
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
         :param obs: Observation
         :return: Features phi(x), shape (N, d)
         """
-        return self.mlp(self.extract_features(obs, self.features_extractor))
+        features = self.mlp(self.extract_features(obs, self.features_extractor))
+        if self.prior_mlp is None or self.prior_extractor is None:
+            return features
+        return features + self.prior_scale * self.prior_mlp(self.extract_features(obs, self.prior_extractor))
+
+    def train(self, mode: bool = True) -> "FeatureNetwork":
+        super().train(mode)
+        # The prior is a fixed function: no batch statistics or dropout, whatever the mode.
+        if self.prior_extractor is not None and self.prior_mlp is not None:
+            self.prior_extractor.eval()
+            self.prior_mlp.eval()
+        return self
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         raise NotImplementedError("FeatureNetwork outputs features; act with BDQNPolicy")
@@ -82,6 +120,7 @@ class FeatureNetwork(BasePolicy):
                 features_dim=self.features_dim,
                 activation_fn=self.activation_fn,
                 features_extractor=self.features_extractor,
+                prior_scale=self.prior_scale,
             )
         )
         return data
@@ -193,6 +232,7 @@ class BLRQNetwork(BasePolicy):
     :param weights: The head's weights to use: ``"posterior_mean"`` or ``"target_weights"`` (``W_target``)
     :param feature_net: The torso phi to use (default: a new one from the arguments above)
     :param blr_head: The BLR head to use (default: a new one)
+    :param prior_scale: Scale of the torso's fixed random prior (see :class:`FeatureNetwork`)
     """
 
     action_space: spaces.Discrete
@@ -209,13 +249,21 @@ class BLRQNetwork(BasePolicy):
         weights: Literal["posterior_mean", "target_weights"] = "posterior_mean",
         feature_net: FeatureNetwork | None = None,
         blr_head: BLRHead | None = None,
+        prior_scale: float = 0.0,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
         if feature_net is None:
             feature_net = FeatureNetwork(
-                observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images
+                observation_space,
+                action_space,
+                features_extractor,
+                features_dim,
+                net_arch,
+                activation_fn,
+                normalize_images,
+                prior_scale,
             )
         if blr_head is None:
             blr_head = BLRHead(int(action_space.n), feature_net.phi_dim)
@@ -225,6 +273,7 @@ class BLRQNetwork(BasePolicy):
         self.features_dim = feature_net.features_dim
         self.net_arch = feature_net.net_arch
         self.activation_fn = feature_net.activation_fn
+        self.prior_scale = feature_net.prior_scale
 
     @classmethod
     def over(
@@ -242,6 +291,7 @@ class BLRQNetwork(BasePolicy):
             weights,
             feature_net,
             blr_head,
+            feature_net.prior_scale,
         )
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
@@ -263,6 +313,7 @@ class BLRQNetwork(BasePolicy):
                 net_arch=self.net_arch,
                 activation_fn=self.activation_fn,
                 weights=self.weights,
+                prior_scale=self.prior_scale,
             )
         )
         return data
@@ -286,6 +337,8 @@ class BDQNPolicy(BasePolicy):
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
+    :param prior_scale: Scale of a fixed random prior torso added to the features phi (0, the default: none;
+        see :class:`FeatureNetwork`). Online and target torsos share the same prior.
     """
 
     feature_net: FeatureNetwork
@@ -304,6 +357,7 @@ class BDQNPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        prior_scale: float = 0.0,
     ) -> None:
         super().__init__(
             observation_space,
@@ -324,6 +378,7 @@ class BDQNPolicy(BasePolicy):
             "net_arch": self.net_arch,
             "activation_fn": self.activation_fn,
             "normalize_images": normalize_images,
+            "prior_scale": prior_scale,
         }
         self._build(lr_schedule)
 
@@ -340,7 +395,7 @@ class BDQNPolicy(BasePolicy):
             BLRQNetwork.over(self.feature_net, self.blr_head, "posterior_mean"),
             BLRQNetwork.over(self.feature_net_target, self.blr_head, "target_weights"),
         )
-        parameters = list(self.feature_net.parameters())
+        parameters = [parameter for parameter in self.feature_net.parameters() if parameter.requires_grad]
         # A parameter-free torso (net_arch=[] on a parameter-free extractor) is a fixed feature map: the BLR
         # alone learns, and torch refuses an empty parameter list, so the optimizer gets one empty group.
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
@@ -414,6 +469,7 @@ class BDQNPolicy(BasePolicy):
                 optimizer_kwargs=self.optimizer_kwargs,
                 features_extractor_class=self.features_extractor_class,
                 features_extractor_kwargs=self.features_extractor_kwargs,
+                prior_scale=self.net_args["prior_scale"],
             )
         )
         return data
