@@ -27,7 +27,6 @@ import argparse
 import csv
 import json
 import time
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -188,25 +187,25 @@ def human_normalised(scores: np.ndarray, games: Sequence[str]) -> np.ndarray:
 
 def aggregates(score_dict: dict[str, np.ndarray], reps: int) -> dict[str, dict[str, tuple[float, float, float]]]:
     """IQM, median and mean of each (runs, games) matrix with rliable's 95% stratified-bootstrap CIs."""
-    from rliable import library as rly
     from rliable import metrics
+
+    from sb3_bdqn.zoo.benchmark import interval_estimates
 
     def aggregate(scores: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_median(scores), metrics.aggregate_mean(scores)])
 
-    points, intervals = rly.get_interval_estimates(score_dict, aggregate, reps=reps, random_state=np.random.RandomState(0))
-    return {
-        name: {
+    estimates = {}
+    for name, scores in score_dict.items():
+        # one seeded bootstrap per agent: an agent's intervals do not depend on the agents reported beside it
+        points, intervals = interval_estimates({name: scores}, aggregate, reps)
+        estimates[name] = {
             metric: (float(points[name][index]), float(intervals[name][0, index]), float(intervals[name][1, index]))
             for index, metric in enumerate(("IQM", "median", "mean"))
         }
-        for name in score_dict
-    }
+    return estimates
 
 
 def report(outs: Sequence[Path], reps: int) -> None:
-    # rliable seeds its bootstrap with a RandomState, which arch (its bootstrap library) warns about
-    warnings.filterwarnings("ignore", category=FutureWarning, module="arch")
     evals: dict[tuple[str, str, int], dict[str, str]] = {}
     runs: dict[tuple[str, str, int], dict[str, str]] = {}
     for out in outs:

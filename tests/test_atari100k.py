@@ -1,6 +1,7 @@
 """The Atari 100k presets (one schedule shared by DQN, BDQN and SU) and benchmarks/atari100k.py's evaluation and report."""
 
 import csv
+import importlib.util
 import json
 import subprocess
 import sys
@@ -87,3 +88,17 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
         [sys.executable, str(script), "curves", str(out), "--output", str(figure)], check=True, capture_output=True, text=True
     ).stdout
     assert f"{figure}: 3 runs, 1 games" in curves and figure.read_bytes().startswith(b"\x89PNG")
+
+
+def test_an_agents_intervals_do_not_depend_on_the_agents_beside_it():
+    spec = importlib.util.spec_from_file_location("atari100k", ROOT / "benchmarks" / "atari100k.py")
+    assert spec is not None and spec.loader is not None
+    atari100k = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(atari100k)
+    rng = np.random.default_rng(0)
+    ours, published = rng.normal(size=(2, 8)), rng.normal(size=(100, 8))
+    alone = atari100k.aggregates({"published": published}, reps=200)["published"]
+    beside = atari100k.aggregates({"ours": ours, "published": published}, reps=200)
+    assert beside["published"] == alone
+    iqm, low, high = beside["ours"]["IQM"]
+    assert low < iqm < high and (low, high) != alone["IQM"][1:]

@@ -596,20 +596,19 @@ def _environment(**variables: str) -> Iterator[None]:
 # ----------------------------------------------------------------------------------------------------------------------
 # Summary (rliable)
 # ----------------------------------------------------------------------------------------------------------------------
-def iqm_with_ci(scores: dict[str, np.ndarray], reps: int) -> dict[str, tuple[float, float, float]]:
+def interval_estimates(
+    scores: dict[str, np.ndarray], aggregate: Callable[[np.ndarray], np.ndarray], reps: int
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """
-    IQM and its stratified-bootstrap 95% CI (``rliable.library.get_interval_estimates`` with
-    ``rliable.metrics.aggregate_iqm``).
+    ``rliable.library.get_interval_estimates`` (stratified bootstrap, 95% CIs), seeded: the same scores give the
+    same intervals.
 
     :param scores: ``{algo: (n_runs, n_tasks) scores}``
-    :param reps: bootstrap resamples (seeded: the summary is reproducible)
-    :return: ``{algo: (iqm, ci_low, ci_high)}``
+    :param aggregate: ``(n_runs, n_tasks) -> 1-d array`` of aggregates (e.g. ``rliable.metrics.aggregate_iqm``)
+    :param reps: bootstrap resamples
+    :return: rliable's ``(points, intervals)``: ``{algo: (k,)}`` and ``{algo: (2, k)}`` (lower, upper)
     """
     from rliable import library as rly
-    from rliable import metrics
-
-    def aggregate(matrix: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_iqm(matrix)])
 
     # rliable's StratifiedBootstrap draws its resampling indices from NumPy's global RNG (np.random.choice) and
     # ignores random_state: seed the global RNG for the call and restore it afterwards.
@@ -618,9 +617,25 @@ def iqm_with_ci(scores: dict[str, np.ndarray], reps: int) -> dict[str, tuple[flo
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            points, intervals = rly.get_interval_estimates(scores, aggregate, reps=reps, random_state=np.random.RandomState(0))
+            return rly.get_interval_estimates(scores, aggregate, reps=reps, random_state=np.random.RandomState(0))
     finally:
         np.random.set_state(global_state)
+
+
+def iqm_with_ci(scores: dict[str, np.ndarray], reps: int) -> dict[str, tuple[float, float, float]]:
+    """
+    IQM and its stratified-bootstrap 95% CI (:func:`interval_estimates` of ``rliable.metrics.aggregate_iqm``).
+
+    :param scores: ``{algo: (n_runs, n_tasks) scores}``
+    :param reps: bootstrap resamples (seeded: the summary is reproducible)
+    :return: ``{algo: (iqm, ci_low, ci_high)}``
+    """
+    from rliable import metrics
+
+    def aggregate(matrix: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_iqm(matrix)])
+
+    points, intervals = interval_estimates(scores, aggregate, reps)
     return {algo: (float(points[algo][0]), float(intervals[algo][0, 0]), float(intervals[algo][1, 0])) for algo in scores}
 
 
