@@ -265,6 +265,20 @@ def report(outs: Sequence[Path], reps: int) -> None:
             f"{evaluation} |"
         )
 
+    # whole runs of the same game and seed, evaluations included: a step-time ratio only where the two ran as a pair
+    walls = {key: float(row["wall_clock_s"]) for key, row in runs.items()}
+    for algo in sorted({algo for algo, _, _ in walls} - {"dqn"}):
+        ratios = [
+            wall / walls["dqn", env_id, seed]
+            for (a, env_id, seed), wall in walls.items()
+            if a == algo and ("dqn", env_id, seed) in walls
+        ]
+        if ratios:
+            print(
+                f"\n{algo} / dqn training wall-clock, same game and seed: median {np.median(ratios):.3f}, "
+                f"range {min(ratios):.3f}-{max(ratios):.3f} over {len(ratios)} pairs"
+            )
+
 
 def curves(out: Path, output: Path, window: int) -> None:
     """Learning curves of every finished run of ``out``, one panel per game, saved to ``output``."""

@@ -83,6 +83,12 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
     normalised = (np.mean(scores) + 20.7) / (14.6 + 20.7)
     assert f"| dqn (1 seeds) | {normalised:.3f} [" in report
     assert "| SPR (published, 100 runs) |" in report
+    with open(out / "results.csv") as file:
+        walls = {row["algo"]: float(row["wall_clock_s"]) for row in csv.DictReader(file)}
+    for algo in ("bdqn", "su"):
+        ratio = walls[algo] / walls["dqn"]
+        expected = f"median {ratio:.3f}, range {ratio:.3f}-{ratio:.3f} over 1 pairs"
+        assert f"{algo} / dqn training wall-clock, same game and seed: {expected}" in report
     figure = tmp_path / "curves.png"
     curves = subprocess.run(
         [sys.executable, str(script), "curves", str(out), "--output", str(figure)], check=True, capture_output=True, text=True

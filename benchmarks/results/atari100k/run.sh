@@ -15,4 +15,4 @@ for seed in 0 1 2; do
 done
 OMP_NUM_THREADS=1 python -m sb3_bdqn.zoo.benchmark --algos su --envs "${GAMES[@]}" --seeds 0 "${COMMON[@]}"
 OMP_NUM_THREADS=1 python benchmarks/atari100k.py evaluate "$OUT" --episodes 100
-python benchmarks/atari100k.py report "$OUT"
+python benchmarks/atari100k.py report "$OUT" | tee "$OUT/report.md"
