@@ -1,7 +1,7 @@
 """
 Atari 100k: the final models' evaluation and the report against the published agents.
 
-    python benchmarks/atari100k.py evaluate OUT [--episodes 100] [--device cuda]   # every finished run of OUT
+    python benchmarks/atari100k.py evaluate OUT [--episodes 100] [--jobs 2] [--device cuda]   # finished runs of OUT
     python benchmarks/atari100k.py report OUT [OUT ...]              # per-game table and human-normalised aggregates
     python benchmarks/atari100k.py curves OUT --output curves.png    # learning curves of the training games
 
@@ -10,7 +10,8 @@ games, or as many as end within ``--max-steps`` agent steps (``final_eval.csv`` 
 (``deterministic=True``: DQN without epsilon, BDQN on its posterior mean, SU on ``psi^T w``), through the training
 wrappers (SB3's ``make_atari_env`` and 4 stacked frames); the score of a game is its Monitor's return under the
 wrappers: unclipped, over all lives. Scores go to ``OUT/final_eval.csv``, one row per
-run (a rerun skips the runs already there, so models can be evaluated as their runs finish).
+run (a rerun skips the runs already there, so models can be evaluated as their runs finish); ``--jobs`` plays that
+many runs at a time, one process each (with ``OMP_NUM_THREADS=1``, one per core).
 
 ``report`` prints, per game, each algorithm's mean and per-seed scores beside the published random, human, DER,
 DrQ(eps) and SPR means, and the human-normalised IQM, median and mean with 95% stratified-bootstrap CIs (rliable)
@@ -26,8 +27,10 @@ frames of the resets' no-ops and FIRE presses), as a rolling mean over ``--windo
 import argparse
 import csv
 import json
+import multiprocessing
 import time
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -122,8 +125,8 @@ def play(model: Any, env: Any, episodes: int, max_steps: int) -> tuple[list[floa
     return scores, steps
 
 
-def evaluate(out: Path, episodes: int, max_steps: int, device: str = "auto") -> None:
-    """Play every finished, not yet evaluated run's final model for ``episodes`` games and append its scores."""
+def evaluate_run(run: dict[str, str], episodes: int, max_steps: int, device: str) -> dict[str, Any] | None:
+    """Play one finished run's final model (see :func:`play`); its ``final_eval.csv`` row, or None without a model."""
     import ale_py
     import gymnasium as gym
     from rl_zoo3.utils import ALGOS
@@ -134,48 +137,59 @@ def evaluate(out: Path, episodes: int, max_steps: int, device: str = "auto") -> 
 
     register_algos()
     gym.register_envs(ale_py)
+    folder = Path(run["run_dir"])
+    model_path = folder / f"{run['env_id']}.zip"
+    if not model_path.exists():
+        print(f"skipped {run['algo']} {run['env_id']} seed {run['seed']}: no final model at {model_path}")
+        return None
+    # A seed of its own for the evaluation games (the training env used the run's seed)
+    env = VecFrameStack(make_atari_env(run["env_id"], n_envs=1, seed=10**6 + int(run["seed"])), n_stack=4)
+    model = ALGOS[run["algo"]].load(model_path, env=env, device=device, buffer_size=1)
+    start = time.perf_counter()
+    scores, steps = play(model, env, episodes, max_steps)
+    elapsed = time.perf_counter() - start
+    env.close()
+    return {
+        "algo": run["algo"],
+        "game": game_of(run["env_id"]),
+        "env_id": run["env_id"],
+        "seed": run["seed"],
+        "run": folder.name,
+        "episodes": len(scores),
+        "mean": float(np.mean(scores)),
+        "std": float(np.std(scores)),
+        "scores": json.dumps(scores),
+        "eval_steps": steps,
+        "eval_wall_clock_s": round(elapsed, 1),
+    }
 
+
+def evaluate(out: Path, episodes: int, max_steps: int, device: str = "auto", jobs: int = 1) -> None:
+    """
+    Play every finished, not yet evaluated run's final model for ``episodes`` games and append its scores, ``jobs``
+    runs at a time (one process each; each run's games are seeded by the run, so ``jobs`` does not change them).
+    """
     done = read_final_evals(out)
+    pending = [run for run in finished_runs(out) if (run["algo"], run["env_id"], int(run["seed"])) not in done]
     path = out / "final_eval.csv"
-    for row in finished_runs(out):
-        key = (row["algo"], row["env_id"], int(row["seed"]))
-        if key in done:
-            continue
-        folder = Path(row["run_dir"])
-        model_path = folder / f"{row['env_id']}.zip"
-        if not model_path.exists():
-            print(f"skipped {key}: no final model at {model_path}")
-            continue
-        # A seed of its own for the evaluation games (the training env used the run's seed)
-        env = VecFrameStack(make_atari_env(row["env_id"], n_envs=1, seed=10**6 + int(row["seed"])), n_stack=4)
-        model = ALGOS[row["algo"]].load(model_path, env=env, device=device, buffer_size=1)
-        start = time.perf_counter()
-        scores, steps = play(model, env, episodes, max_steps)
-        elapsed = time.perf_counter() - start
-        new_file = not path.exists()
-        with open(path, "a", newline="") as file:
-            writer = csv.DictWriter(file, fieldnames=EVAL_COLUMNS)
-            if new_file:
-                writer.writeheader()
-            writer.writerow(
-                {
-                    "algo": row["algo"],
-                    "game": game_of(row["env_id"]),
-                    "env_id": row["env_id"],
-                    "seed": row["seed"],
-                    "run": folder.name,
-                    "episodes": len(scores),
-                    "mean": float(np.mean(scores)),
-                    "std": float(np.std(scores)),
-                    "scores": json.dumps(scores),
-                    "eval_steps": steps,
-                    "eval_wall_clock_s": round(elapsed, 1),
-                }
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(evaluate_run, run, episodes, max_steps, device) for run in pending]
+        for future in as_completed(futures):
+            row = future.result()
+            if row is None:
+                continue
+            new_file = not path.exists()
+            with open(path, "a", newline="") as file:
+                writer = csv.DictWriter(file, fieldnames=EVAL_COLUMNS)
+                if new_file:
+                    writer.writeheader()
+                writer.writerow(row)
+            key = (row["algo"], row["env_id"], int(row["seed"]))
+            print(
+                f"{key}: {row['mean']:.1f} +/- {row['std']:.1f} over {row['episodes']} games, {row['eval_steps']} steps"
+                f" ({row['eval_wall_clock_s']:.0f} s)",
+                flush=True,
             )
-        print(
-            f"{key}: {np.mean(scores):.1f} +/- {np.std(scores):.1f} over {len(scores)} games, {steps} steps ({elapsed:.0f} s)"
-        )
-        env.close()
 
 
 def human_normalised(scores: np.ndarray, games: Sequence[str]) -> np.ndarray:
@@ -325,6 +339,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         "--max-steps", type=int, default=270_000, help="agent steps per run at most (10 games of ALE's longest)"
     )
     evaluate_parser.add_argument("--device", default="auto", help="torch device of the models (auto: cuda if available)")
+    evaluate_parser.add_argument("--jobs", type=int, default=1, help="runs played at a time, one process each")
     report_parser = commands.add_parser("report", help="per-game table and aggregates")
     report_parser.add_argument("outs", type=Path, nargs="+")
     report_parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
@@ -334,7 +349,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     curves_parser.add_argument("--window", type=int, default=10, help="games per rolling mean")
     args = parser.parse_args(argv)
     if args.command == "evaluate":
-        evaluate(args.out, args.episodes, args.max_steps, args.device)
+        evaluate(args.out, args.episodes, args.max_steps, args.device, args.jobs)
     elif args.command == "curves":
         curves(args.out, args.output, args.window)
     else:

@@ -61,7 +61,8 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
     harness += ["--out", str(out), "--jobs", "2", "--bootstrap-reps", "50", "--", "-params", "learning_starts:100"]
     subprocess.run(harness, check=True, capture_output=True, text=True, timeout=600, cwd=ROOT)
     script = ROOT / "benchmarks" / "atari100k.py"
-    subprocess.run([sys.executable, str(script), "evaluate", str(out), "--episodes", "2"], check=True, timeout=600)
+    evaluation = [sys.executable, str(script), "evaluate", str(out), "--episodes", "2", "--jobs", "2"]
+    subprocess.run(evaluation, check=True, timeout=600)
     with open(out / "final_eval.csv") as file:
         rows = {row["algo"]: row for row in csv.DictReader(file)}
     assert sorted(rows) == ["bdqn", "dqn", "su"]
@@ -74,6 +75,11 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
     subprocess.run([sys.executable, str(script), "evaluate", str(out), "--episodes", "2"], check=True, timeout=600)
     with open(out / "final_eval.csv") as file:
         assert len(list(csv.DictReader(file))) == 3
+    # one run at a time plays the same games
+    (out / "final_eval.csv").rename(tmp_path / "final_eval_2_jobs.csv")
+    subprocess.run(evaluation[:-2], check=True, timeout=600)
+    with open(out / "final_eval.csv") as file:
+        assert {row["algo"]: row["scores"] for row in csv.DictReader(file)} == {a: r["scores"] for a, r in rows.items()}
     scores = json.loads(rows["dqn"]["scores"])
     report = subprocess.run(
         [sys.executable, str(script), "report", str(out), "--reps", "50"], check=True, capture_output=True, text=True
