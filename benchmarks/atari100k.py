@@ -4,6 +4,7 @@ Atari 100k: the final models' evaluation and the report against the published ag
     python benchmarks/atari100k.py evaluate OUT [--episodes 100] [--jobs 2] [--device cuda]   # finished runs of OUT
     python benchmarks/atari100k.py report OUT [OUT ...]              # per-game table and human-normalised aggregates
     python benchmarks/atari100k.py curves OUT --output curves.png    # learning curves of the training games
+    python benchmarks/atari100k.py actions OUT [--games 3]            # what the final models' greedy play does
 
 ``evaluate`` plays each final model (the zoo's ``<ENV>.zip`` in ``OUT/logs/<algo>/<run>/``) for ``--episodes`` whole
 games, or as many as end within ``--max-steps`` agent steps (``final_eval.csv`` says how many), greedily
@@ -22,6 +23,10 @@ environment steps per second.
 ``curves`` draws, per game, each run's training-game scores (the Monitor's, as rl-zoo3's ``plot_train`` reads them:
 unclipped, whole games, Thompson or epsilon-greedy play) against the Monitor's frames / 4 (the agent steps, plus the
 frames of the resets' no-ops and FIRE presses), as a rolling mean over ``--window`` games.
+
+``actions`` plays each final model still on the machine for ``--games`` greedy games and prints how many distinct
+actions it took, its most frequent action and share, and the mean gap between its two best Q-values: a policy that
+plays one action whatever the state scores the same in every game.
 """
 
 import argparse
@@ -125,8 +130,8 @@ def play(model: Any, env: Any, episodes: int, max_steps: int) -> tuple[list[floa
     return scores, steps
 
 
-def evaluate_run(run: dict[str, str], episodes: int, max_steps: int, device: str) -> dict[str, Any] | None:
-    """Play one finished run's final model (see :func:`play`); its ``final_eval.csv`` row, or None without a model."""
+def load_final_model(run: dict[str, str], device: str) -> tuple[Any, Any]:
+    """A finished run's final model and its evaluation env: the training wrappers, seeded apart from training."""
     import ale_py
     import gymnasium as gym
     from rl_zoo3.utils import ALGOS
@@ -137,14 +142,19 @@ def evaluate_run(run: dict[str, str], episodes: int, max_steps: int, device: str
 
     register_algos()
     gym.register_envs(ale_py)
+    env = VecFrameStack(make_atari_env(run["env_id"], n_envs=1, seed=10**6 + int(run["seed"])), n_stack=4)
+    model_path = Path(run["run_dir"]) / f"{run['env_id']}.zip"
+    return ALGOS[run["algo"]].load(model_path, env=env, device=device, buffer_size=1), env
+
+
+def evaluate_run(run: dict[str, str], episodes: int, max_steps: int, device: str) -> dict[str, Any] | None:
+    """Play one finished run's final model (see :func:`play`); its ``final_eval.csv`` row, or None without a model."""
     folder = Path(run["run_dir"])
     model_path = folder / f"{run['env_id']}.zip"
     if not model_path.exists():
         print(f"skipped {run['algo']} {run['env_id']} seed {run['seed']}: no final model at {model_path}")
         return None
-    # A seed of its own for the evaluation games (the training env used the run's seed)
-    env = VecFrameStack(make_atari_env(run["env_id"], n_envs=1, seed=10**6 + int(run["seed"])), n_stack=4)
-    model = ALGOS[run["algo"]].load(model_path, env=env, device=device, buffer_size=1)
+    model, env = load_final_model(run, device)
     start = time.perf_counter()
     scores, steps = play(model, env, episodes, max_steps)
     elapsed = time.perf_counter() - start
@@ -190,6 +200,49 @@ def evaluate(out: Path, episodes: int, max_steps: int, device: str = "auto", job
                 f" ({row['eval_wall_clock_s']:.0f} s)",
                 flush=True,
             )
+
+
+def greedy_actions(out: Path, games: int, max_steps: int, device: str = "auto") -> None:
+    """
+    How each final model of ``out`` plays greedily over ``games`` games (the evaluation's seeds): how many distinct
+    actions it takes, the share of its most frequent one, and the mean gap between its best and second-best Q-value
+    (``policy.q_net``: DQN's Q, BDQN's posterior mean, SU's ``psi^T w``) over the states it visits.
+    """
+    import torch as th
+
+    header = (
+        "| algo | game | seed | games | mean score | agent steps | distinct actions | most frequent action (share) | Q gap |"
+    )
+    print(header)
+    print("|---|---|---|---|---|---|---|---|---|")
+    for run in finished_runs(out):
+        model_path = Path(run["run_dir"]) / f"{run['env_id']}.zip"
+        if not model_path.exists():
+            continue
+        model, env = load_final_model(run, device)
+        meanings = env.envs[0].unwrapped.get_action_meanings()
+        counts = np.zeros(env.action_space.n, dtype=int)
+        gaps: list[float] = []
+        scores: list[float] = []
+        obs, steps = env.reset(), 0
+        while len(scores) < games and steps < max_steps:
+            with th.no_grad():
+                q_values = model.policy.q_net(model.policy.obs_to_tensor(obs)[0])[0].cpu().numpy()
+            action = int(q_values.argmax())
+            counts[action] += 1
+            gaps.append(float(np.diff(np.sort(q_values)[-2:])[0]))
+            obs, _, _, infos = env.step(np.array([action]))
+            steps += 1
+            if "episode" in infos[0]:
+                scores.append(float(infos[0]["episode"]["r"]))
+        top = int(counts.argmax())
+        print(
+            f"| {run['algo']} | {game_of(run['env_id'])} | {run['seed']} | {len(scores)} | {np.mean(scores):.1f} | {steps} | "
+            f"{int((counts > 0).sum())} "
+            f"of {len(counts)} | {meanings[top]} ({counts[top] / steps:.2f}) | {np.mean(gaps):.4f} |",
+            flush=True,
+        )
+        env.close()
 
 
 def human_normalised(scores: np.ndarray, games: Sequence[str]) -> np.ndarray:
@@ -340,6 +393,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     )
     evaluate_parser.add_argument("--device", default="auto", help="torch device of the models (auto: cuda if available)")
     evaluate_parser.add_argument("--jobs", type=int, default=1, help="runs played at a time, one process each")
+    actions_parser = commands.add_parser("actions", help="the greedy actions of the final models")
+    actions_parser.add_argument("out", type=Path)
+    actions_parser.add_argument("--games", type=int, default=3)
+    actions_parser.add_argument("--max-steps", type=int, default=30_000, help="agent steps per run at most")
+    actions_parser.add_argument("--device", default="auto", help="torch device of the models (auto: cuda if available)")
     report_parser = commands.add_parser("report", help="per-game table and aggregates")
     report_parser.add_argument("outs", type=Path, nargs="+")
     report_parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
@@ -350,6 +408,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.command == "evaluate":
         evaluate(args.out, args.episodes, args.max_steps, args.device, args.jobs)
+    elif args.command == "actions":
+        greedy_actions(args.out, args.games, args.max_steps, args.device)
     elif args.command == "curves":
         curves(args.out, args.output, args.window)
     else:

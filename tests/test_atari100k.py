@@ -80,6 +80,15 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
     subprocess.run(evaluation[:-2], check=True, timeout=600)
     with open(out / "final_eval.csv") as file:
         assert {row["algo"]: row["scores"] for row in csv.DictReader(file)} == {a: r["scores"] for a, r in rows.items()}
+    # the greedy play on policy.q_net is predict's: the same first game
+    actions = subprocess.run(
+        [sys.executable, str(script), "actions", str(out), "--games", "1"], check=True, capture_output=True, text=True
+    ).stdout
+    for algo, row in rows.items():
+        line = next(line for line in actions.splitlines() if line.startswith(f"| {algo} | Pong | 0 | 1 | "))
+        assert float(line.split(" | ")[4]) == json.loads(row["scores"])[0], line
+        distinct = int(line.split(" | ")[6].split(" of ")[0])
+        assert 1 <= distinct <= 6 and float(line.split(" | ")[8].rstrip(" |")) >= 0
     scores = json.loads(rows["dqn"]["scores"])
     report = subprocess.run(
         [sys.executable, str(script), "report", str(out), "--reps", "50"], check=True, capture_output=True, text=True

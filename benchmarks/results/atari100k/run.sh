@@ -11,8 +11,8 @@ COMMON=(-n 100000 --eval-freq 50000 --eval-episodes 3 --conf-dir hyperparams/ata
         --num-threads 1)
 for seed in 0 1 2; do
   OMP_NUM_THREADS=1 python -m sb3_bdqn.zoo.benchmark --algos bdqn dqn --envs "${GAMES[@]}" --seeds "$seed" "${COMMON[@]}"
-  OMP_NUM_THREADS=1 python benchmarks/atari100k.py evaluate "$OUT" --episodes 100
+  OMP_NUM_THREADS=1 python benchmarks/atari100k.py evaluate "$OUT" --episodes 100 --jobs 2
 done
 OMP_NUM_THREADS=1 python -m sb3_bdqn.zoo.benchmark --algos su --envs "${GAMES[@]}" --seeds 0 "${COMMON[@]}"
-OMP_NUM_THREADS=1 python benchmarks/atari100k.py evaluate "$OUT" --episodes 100
+OMP_NUM_THREADS=1 python benchmarks/atari100k.py evaluate "$OUT" --episodes 100 --jobs 2
 python benchmarks/atari100k.py report "$OUT" | tee "$OUT/report.md"
