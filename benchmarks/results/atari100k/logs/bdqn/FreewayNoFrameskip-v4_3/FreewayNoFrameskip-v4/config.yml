@@ -1,0 +1,49 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 32
+  - - buffer_size
+    - 100000
+  - - covariance_scale
+    - 0.001
+  - - env_wrapper
+    - - stable_baselines3.common.atari_wrappers.AtariWrapper
+  - - frame_stack
+    - 4
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.0001
+  - - learning_starts
+    - 1600
+  - - loss
+    - huber
+  - - loss_weights
+    - mean
+  - - max_grad_norm
+    - 10
+  - - n_timesteps
+    - 100000.0
+  - - noise_variance
+    - auto
+  - - optimize_memory_usage
+    - true
+  - - policy
+    - CnnPolicy
+  - - policy_kwargs
+    - dict(optimizer_class=th.optim.Adam, optimizer_kwargs=dict(eps=1.5e-4))
+  - - posterior_batch_size
+    - 10000
+  - - posterior_update_interval
+    - 10000
+  - - prior_variance
+    - 1.0
+  - - replay_buffer_class
+    - sb3_bdqn.common.buffers.TruncationAwareReplayBuffer
+  - - sample_interval
+    - 100
+  - - target_update_interval
+    - 2000
+  - - train_freq
+    - 4

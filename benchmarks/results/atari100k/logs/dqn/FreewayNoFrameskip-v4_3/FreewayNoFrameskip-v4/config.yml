@@ -1,0 +1,39 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 32
+  - - buffer_size
+    - 100000
+  - - env_wrapper
+    - - stable_baselines3.common.atari_wrappers.AtariWrapper
+  - - exploration_final_eps
+    - 0.01
+  - - exploration_fraction
+    - 0.05
+  - - exploration_initial_eps
+    - 1.0
+  - - frame_stack
+    - 4
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.0001
+  - - learning_starts
+    - 1600
+  - - max_grad_norm
+    - 10
+  - - n_timesteps
+    - 100000.0
+  - - optimize_memory_usage
+    - true
+  - - policy
+    - CnnPolicy
+  - - policy_kwargs
+    - dict(optimizer_class=th.optim.Adam, optimizer_kwargs=dict(eps=1.5e-4))
+  - - replay_buffer_class
+    - sb3_bdqn.common.buffers.TruncationAwareReplayBuffer
+  - - target_update_interval
+    - 2000
+  - - train_freq
+    - 4
