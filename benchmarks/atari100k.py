@@ -5,6 +5,7 @@ Atari 100k: the final models' evaluation and the report against the published ag
     python benchmarks/atari100k.py report OUT [OUT ...]              # per-game table and human-normalised aggregates
     python benchmarks/atari100k.py curves OUT --output curves.png    # learning curves of the training games
     python benchmarks/atari100k.py actions OUT [--games 3]            # what the final models' greedy play does
+    python benchmarks/atari100k.py training OUT [--window 10]         # first, last and best training games per run
 
 ``evaluate`` plays each final model (the zoo's ``<ENV>.zip`` in ``OUT/logs/<algo>/<run>/``) for ``--episodes`` whole
 games, or as many as end within ``--max-steps`` agent steps (``final_eval.csv`` says how many), greedily
@@ -23,6 +24,10 @@ environment steps per second.
 ``curves`` draws, per game, each run's training-game scores (the Monitor's, as rl-zoo3's ``plot_train`` reads them:
 unclipped, whole games, Thompson or epsilon-greedy play) against the Monitor's frames / 4 (the agent steps, plus the
 frames of the resets' no-ops and FIRE presses), as a rolling mean over ``--window`` games.
+
+``training`` prints, per finished run, the number of training games (the same Monitor files as ``curves``), the mean
+score of the first and of the last ``--window`` of them, and the best rolling mean of ``--window`` games with the
+frames / 4 at which its last game ended.
 
 ``actions`` plays each final model still on the machine for ``--games`` greedy games and prints how many distinct
 actions it took, its most frequent action and share, and the mean gap between its two best Q-values: a policy that
@@ -382,6 +387,34 @@ def curves(out: Path, output: Path, window: int) -> None:
     print(f"{output}: {len(runs)} runs, {len(games)} games")
 
 
+def training_games(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
+    """A run's training-game scores and the frames / 4 at the end of each game (its Monitor's, as in ``curves``)."""
+    from stable_baselines3.common.monitor import load_results
+    from stable_baselines3.common.results_plotter import X_TIMESTEPS, ts2xy
+
+    frames, scores = ts2xy(load_results(run_dir), X_TIMESTEPS)
+    return scores, frames / FRAME_SKIP
+
+
+def training(out: Path, window: int) -> None:
+    """First, last and best rolling ``window`` training games of every finished run of ``out``."""
+    print(
+        f"| algo | game | seed | training games | first {window} mean | last {window} mean | "
+        f"best rolling mean of {window} (frames / 4) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for run in finished_runs(out):
+        scores, steps = training_games(run["run_dir"])
+        if len(scores) < window:
+            first = last = best = "-"
+        else:
+            rolling = np.convolve(scores, np.ones(window) / window, mode="valid")
+            peak = int(np.argmax(rolling))
+            first, last = f"{scores[:window].mean():.1f}", f"{scores[-window:].mean():.1f}"
+            best = f"{rolling[peak]:.1f} ({steps[peak + window - 1]:.0f})"
+        print(f"| {run['algo']} | {game_of(run['env_id'])} | {run['seed']} | {len(scores)} | {first} | {last} | {best} |")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -405,6 +438,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     curves_parser.add_argument("out", type=Path)
     curves_parser.add_argument("--output", type=Path, required=True, help="image file")
     curves_parser.add_argument("--window", type=int, default=10, help="games per rolling mean")
+    training_parser = commands.add_parser("training", help="first, last and best training games of each run")
+    training_parser.add_argument("out", type=Path)
+    training_parser.add_argument("--window", type=int, default=10, help="games per mean")
     args = parser.parse_args(argv)
     if args.command == "evaluate":
         evaluate(args.out, args.episodes, args.max_steps, args.device, args.jobs)
@@ -412,6 +448,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         greedy_actions(args.out, args.games, args.max_steps, args.device)
     elif args.command == "curves":
         curves(args.out, args.output, args.window)
+    elif args.command == "training":
+        training(args.out, args.window)
     else:
         report(args.outs, args.reps)
 

@@ -123,3 +123,26 @@ def test_an_agents_intervals_do_not_depend_on_the_agents_beside_it():
     assert beside["published"] == alone
     iqm, low, high = beside["ours"]["IQM"]
     assert low < iqm < high and (low, high) != alone["IQM"][1:]
+
+
+def test_training_summarises_each_runs_monitor(tmp_path: Path):
+    """First, last and best rolling mean of the training games, read from a run's Monitor file."""
+    run_dir = tmp_path / "logs" / "dqn" / "PongNoFrameskip-v4_1"
+    run_dir.mkdir(parents=True)
+    command = ["python", "--algo", "dqn", "--env", "PongNoFrameskip-v4", "--seed", "3", "-n", "1000"]
+    (run_dir / "result.json").write_text(json.dumps({"wall_clock_s": 10.0, "command": command}))
+    scores = [-21, -20, -19, -15, -18, -21, -17]
+    lengths = [400, 800, 1200, 400, 800, 400, 800]  # frames: 4 per agent step
+    rows = "".join(f"{r},{length},{i}.0\n" for i, (r, length) in enumerate(zip(scores, lengths, strict=True)))
+    (run_dir / "0.monitor.csv").write_text('#{"t_start": 0.0, "env_id": "PongNoFrameskip-v4"}\nr,l,t\n' + rows)
+    script = ROOT / "benchmarks" / "atari100k.py"
+    stdout = subprocess.run(
+        [sys.executable, str(script), "training", str(tmp_path), "--window", "3"], check=True, capture_output=True, text=True
+    ).stdout
+    rolling = np.convolve(scores, np.ones(3) / 3, mode="valid")
+    peak = int(np.argmax(rolling))  # the third to fifth games (-19, -15, -18), the fifth ending at 3,600 frames
+    end_step = sum(lengths[: peak + 3]) / 4
+    first, last = np.mean(scores[:3]), np.mean(scores[-3:])
+    expected = f"| dqn | Pong | 3 | 7 | {first:.1f} | {last:.1f} | {rolling[peak]:.1f} ({end_step:.0f}) |"
+    assert expected == "| dqn | Pong | 3 | 7 | -20.0 | -18.7 | -17.3 (900) |"
+    assert expected in stdout.splitlines(), stdout
