@@ -6,6 +6,7 @@ Atari 100k: the final models' evaluation and the report against the published ag
     python benchmarks/atari100k.py curves OUT --output curves.png    # learning curves of the training games
     python benchmarks/atari100k.py actions OUT [--games 3]            # what the final models' greedy play does
     python benchmarks/atari100k.py training OUT [--window 10]         # first, last and best training games per run
+    python benchmarks/atari100k.py features OUT [--steps 1500]        # how many directions the Q-head's features span
 
 ``evaluate`` plays each final model (the zoo's ``<ENV>.zip`` in ``OUT/logs/<algo>/<run>/``) for ``--episodes`` whole
 games, or as many as end within ``--max-steps`` agent steps (``final_eval.csv`` says how many), greedily
@@ -32,6 +33,12 @@ frames / 4 at which its last game ended.
 ``actions`` plays each final model still on the machine for ``--games`` greedy games and prints how many distinct
 actions it took, its most frequent action and share, and the mean gap between its two best Q-values: a policy that
 plays one action whatever the state scores the same in every game.
+
+``features`` feeds each final model still on the machine the states of ``--steps`` uniformly random steps (seeded)
+and prints how many distinct greedy actions it takes there (and its most frequent one's share), and the participation
+ratio of the centred features its last linear layer reads (DQN: the penultimate layer; BDQN: phi(x), the BLR's
+input; SU: the reward features phi(s,a) and the successor features psi(s,a)), PR: ``(sum l)^2 / sum l^2`` over the
+eigenvalues ``l`` of their covariance, 1 when they vary along one direction, the dimension when along all equally.
 """
 
 import argparse
@@ -250,6 +257,56 @@ def greedy_actions(out: Path, games: int, max_steps: int, device: str = "auto") 
         env.close()
 
 
+def participation_ratio(features: np.ndarray) -> float:
+    """``(sum l)^2 / sum l^2`` over the eigenvalues of the covariance of ``features`` (rows: samples, last axis: dims)."""
+    rows = features.reshape(-1, features.shape[-1]).astype(np.float64)
+    eigenvalues = np.linalg.eigvalsh(np.cov(rows, rowvar=False))
+    return float(eigenvalues.sum() ** 2 / np.square(eigenvalues).sum())
+
+
+def head_features(model: Any, obs: Any) -> dict[str, Any]:
+    """The features the Q-values' last linear layer reads: ``{name: tensor}`` (SU: phi and psi)."""
+    q_net = model.policy.q_net
+    if hasattr(model.policy, "su_net"):
+        phi, psi = model.policy.su_net.features(obs)
+        return {"phi(s,a)": phi, "psi(s,a)": psi}
+    if hasattr(q_net, "feature_net"):
+        return {"phi(x)": q_net.feature_net(obs)}
+    return {"penultimate": q_net.q_net[:-1](q_net.extract_features(obs, q_net.features_extractor))}
+
+
+def feature_directions(out: Path, steps: int, device: str = "auto") -> None:
+    """Greedy actions and feature directions of each final model of ``out`` on ``steps`` random-play states."""
+    import torch as th
+
+    print("| algo | game | seed | states | distinct greedy actions | most frequent (share) | features dim: PR |")
+    print("|---|---|---|---|---|---|---|")
+    for run in finished_runs(out):
+        if not (Path(run["run_dir"]) / f"{run['env_id']}.zip").exists():
+            continue
+        model, env = load_final_model(run, device)
+        rng = np.random.default_rng(int(run["seed"]))
+        obs, states = env.reset(), []
+        for _ in range(steps):
+            states.append(obs[0])
+            obs, _, _, _ = env.step(rng.integers(env.action_space.n, size=1))
+        env.close()
+        with th.no_grad():
+            batch = model.policy.obs_to_tensor(np.stack(states))[0]
+            greedy = model.policy.q_net(batch).argmax(dim=1).cpu().numpy()
+            features = {name: value.cpu().numpy() for name, value in head_features(model, batch).items()}
+        counts = np.bincount(greedy, minlength=env.action_space.n)
+        meanings = env.envs[0].unwrapped.get_action_meanings()
+        directions = "; ".join(
+            f"{name} {value.shape[-1]}: {participation_ratio(value):.1f}" for name, value in features.items()
+        )
+        print(
+            f"| {run['algo']} | {game_of(run['env_id'])} | {run['seed']} | {steps} | {int((counts > 0).sum())} of "
+            f"{len(counts)} | {meanings[int(counts.argmax())]} ({counts.max() / steps:.2f}) | {directions} |",
+            flush=True,
+        )
+
+
 def human_normalised(scores: np.ndarray, games: Sequence[str]) -> np.ndarray:
     """(runs, games) raw scores -> human-normalised, (score - random) / (human - random)."""
     random = np.array([RANDOM_HUMAN[game][0] for game in games])
@@ -441,6 +498,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     training_parser = commands.add_parser("training", help="first, last and best training games of each run")
     training_parser.add_argument("out", type=Path)
     training_parser.add_argument("--window", type=int, default=10, help="games per mean")
+    features_parser = commands.add_parser("features", help="greedy actions and feature directions on random play")
+    features_parser.add_argument("out", type=Path)
+    features_parser.add_argument("--steps", type=int, default=1500, help="random-play states per model")
+    features_parser.add_argument("--device", default="auto", help="torch device of the models (auto: cuda if available)")
     args = parser.parse_args(argv)
     if args.command == "evaluate":
         evaluate(args.out, args.episodes, args.max_steps, args.device, args.jobs)
@@ -448,6 +509,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         greedy_actions(args.out, args.games, args.max_steps, args.device)
     elif args.command == "curves":
         curves(args.out, args.output, args.window)
+    elif args.command == "features":
+        feature_directions(args.out, args.steps, args.device)
     elif args.command == "training":
         training(args.out, args.window)
     else:

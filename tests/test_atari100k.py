@@ -89,6 +89,19 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
         assert float(line.split(" | ")[4]) == json.loads(row["scores"])[0], line
         distinct = int(line.split(" | ")[6].split(" of ")[0])
         assert 1 <= distinct <= 6 and float(line.split(" | ")[8].rstrip(" |")) >= 0
+    # the features the last linear layer reads: phi(x) for BDQN, phi and psi for SU, the penultimate layer for DQN
+    features = subprocess.run(
+        [sys.executable, str(script), "features", str(out), "--steps", "40"], check=True, capture_output=True, text=True
+    ).stdout
+    lines = {line.split(" | ")[0].lstrip("| "): line for line in features.splitlines() if " | Pong | 0 | 40 | " in line}
+    assert sorted(lines) == ["bdqn", "dqn", "su"], features
+    kinds = {"dqn": ["penultimate 512"], "bdqn": ["phi(x) 512"], "su": ["phi(s,a) 64", "psi(s,a) 64"]}
+    for algo, line in lines.items():
+        cells = line.rstrip(" |").split(" | ")
+        assert 1 <= int(cells[4].split(" of ")[0]) <= 6
+        directions = dict(part.split(": ") for part in cells[6].split("; "))
+        assert list(directions) == kinds[algo], line
+        assert all(1 <= float(ratio) <= 512 for ratio in directions.values()), line
     scores = json.loads(rows["dqn"]["scores"])
     report = subprocess.run(
         [sys.executable, str(script), "report", str(out), "--reps", "50"], check=True, capture_output=True, text=True
@@ -111,11 +124,16 @@ def test_evaluate_and_report_a_small_sweep(tmp_path: Path):
     assert f"{figure}: 3 runs, 1 games" in curves and figure.read_bytes().startswith(b"\x89PNG")
 
 
-def test_an_agents_intervals_do_not_depend_on_the_agents_beside_it():
+def load_script():
     spec = importlib.util.spec_from_file_location("atari100k", ROOT / "benchmarks" / "atari100k.py")
     assert spec is not None and spec.loader is not None
     atari100k = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(atari100k)
+    return atari100k
+
+
+def test_an_agents_intervals_do_not_depend_on_the_agents_beside_it():
+    atari100k = load_script()
     rng = np.random.default_rng(0)
     ours, published = rng.normal(size=(2, 8)), rng.normal(size=(100, 8))
     alone = atari100k.aggregates({"published": published}, reps=200)["published"]
@@ -123,6 +141,21 @@ def test_an_agents_intervals_do_not_depend_on_the_agents_beside_it():
     assert beside["published"] == alone
     iqm, low, high = beside["ours"]["IQM"]
     assert low < iqm < high and (low, high) != alone["IQM"][1:]
+
+
+def test_participation_ratio_counts_the_directions_features_vary_along():
+    participation_ratio = load_script().participation_ratio
+    rng = np.random.default_rng(0)
+    # k equal directions in a d-dim space, rotated and offset: k (up to the sampling error of the covariance)
+    basis, _ = np.linalg.qr(rng.normal(size=(16, 16)))
+    for k in (1, 4, 16):
+        samples = rng.normal(size=(20_000, k)) @ basis[:k] + 5.0
+        assert participation_ratio(samples) == pytest.approx(k, rel=0.05)
+    # two directions of variance 1 and 1/4: (1 + 1/4)^2 / (1 + 1/16) = 1.47
+    samples = rng.normal(size=(20_000, 2)) * [1.0, 0.5]
+    assert participation_ratio(samples) == pytest.approx(1.25**2 / (1 + 1 / 16), rel=0.05)
+    # (N, |A|, d) features: every (state, action) pair is a sample
+    assert participation_ratio(samples.reshape(1000, 20, 2)) == participation_ratio(samples)
 
 
 def test_training_summarises_each_runs_monitor(tmp_path: Path):
