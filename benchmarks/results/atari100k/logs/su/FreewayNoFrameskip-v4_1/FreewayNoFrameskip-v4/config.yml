@@ -1,0 +1,46 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 32
+  - - buffer_size
+    - 100000
+  - - env_wrapper
+    - - stable_baselines3.common.atari_wrappers.AtariWrapper
+  - - frame_stack
+    - 4
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.0001
+  - - learning_starts
+    - 1600
+  - - max_grad_norm
+    - 10
+  - - n_policy_samples
+    - 100
+  - - n_timesteps
+    - 100000.0
+  - - noise_variance
+    - 1.0
+  - - optimize_memory_usage
+    - true
+  - - policy
+    - CnnPolicy
+  - - policy_kwargs
+    - dict(net_arch=[], phi_net_arch=[], reward_features_dim=64, psi_init=None, normalize_reward_features=True,
+      optimizer_class=th.optim.Adam, optimizer_kwargs=dict(eps=1.5e-4))
+  - - policy_noise_scale
+    - 0.01
+  - - prior_variance
+    - 1.0
+  - - replay_buffer_class
+    - sb3_bdqn.common.buffers.TruncationAwareReplayBuffer
+  - - resample_on_episode_end
+    - false
+  - - sample_interval
+    - 250
+  - - target_update_interval
+    - 2000
+  - - train_freq
+    - 4
