@@ -415,8 +415,7 @@ def curves(out: Path, output: Path, window: int) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from stable_baselines3.common.monitor import load_results
-    from stable_baselines3.common.results_plotter import X_TIMESTEPS, ts2xy, window_func
+    from stable_baselines3.common.results_plotter import window_func
 
     runs = finished_runs(out)
     games = sorted({game_of(run["env_id"]) for run in runs})
@@ -427,9 +426,7 @@ def curves(out: Path, output: Path, window: int) -> None:
     colours = {algo: f"C{index}" for index, algo in enumerate(algos)}
     for axis, game in zip(axes.flat, games, strict=False):
         for run in (run for run in runs if game_of(run["env_id"]) == game):
-            frames, y = ts2xy(load_results(run["run_dir"]), X_TIMESTEPS)
-            # The Monitor sits under the frame skip: it counts frames, the reset's no-ops and FIRE presses included
-            x = frames / FRAME_SKIP
+            y, x = training_games(run["run_dir"])
             if len(x) >= window:
                 x, y = window_func(x, y, window, np.mean)
             axis.plot(x, y, color=colours[run["algo"]], label=f"{run['algo']} seed {run['seed']}", linewidth=1)
@@ -450,6 +447,7 @@ def training_games(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
     from stable_baselines3.common.results_plotter import X_TIMESTEPS, ts2xy
 
     frames, scores = ts2xy(load_results(run_dir), X_TIMESTEPS)
+    # The Monitor sits under the frame skip: it counts frames, the reset's no-ops and FIRE presses included
     return scores, frames / FRAME_SKIP
 
 
